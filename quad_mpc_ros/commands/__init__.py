@@ -1,0 +1,1 @@
+"""Subcommands of ``quad-mpc``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,44 @@
+"""``quad-mpc simulate``: fly the paper scenario offline and write summary.json and plots."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate", help="run the paper scenario offline (no ROS) and write a summary and plots"
+    )
+    p.add_argument("--weights", default="paper-learned",
+                   help="paper-learned, trial-and-error, or a weights YAML file")
+    p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
+    p.add_argument("--solver", default="osqp", choices=["osqp", "daqp"], help="QP back-end")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..core.episode import run_episode
+    from ..core.mpc import MpcOptions
+    from ..core.summary import episode_summary
+    from ..core.weights import resolve_weights
+    from .. import plots
+
+    ws = resolve_weights(args.weights)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = run_episode(ws.q, ws.r, steps=args.steps, options=MpcOptions(solver=args.solver))
+    summary = {"weights": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist(), **episode_summary(res)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    t = res.time
+    plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")
+    plots.plot_stage_cost(t[:-1], res.stage_costs, out / "fig4_stage_cost.png")
+    plots.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / "fig6_perturbations.png")
+    plots.plot_accumulated_error({ws.name: (t[1:], res.tracking_error)},
+                                 out / "fig5_accumulated_error.png")
+    print(f"{ws.name}: cost {res.cost:.1f}, final error {summary['final_position_error_m']} m, "
+          f"solve p50/p99 {summary['solve_time_ms']['p50']:.3f}/"
+          f"{summary['solve_time_ms']['p99']:.3f} ms, failures {res.solver_failures}"
+          f"{', DIVERGED' if res.diverged else ''} -> {out}")
+    return 0

@@ -1,0 +1,214 @@
+"""``quad-mpc tune``: learn the MPC's Q/R weights offline with FALA (paper Section 4, SPEC 8).
+
+Example::
+
+    quad-mpc tune --out runs/tune --seed 0            # paper settings, until converged
+    quad-mpc tune --out runs/tune --resume            # continue after an interruption
+
+Writes history.csv, probabilities.csv, checkpoint.json, learned_weights.yaml, summary.json and
+the plots fig2_probabilities.png and cost_per_iteration.png in ``--out`` (see
+:mod:`quad_mpc_ros.core.tuning`). With ``--resume``, options left out are taken from the
+checkpoint; options given must agree with it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any, TextIO
+
+# Settings that change the result: default value and type; None in args means "not given".
+_DEFAULTS: dict[str, Any] = {
+    "seed": 0,
+    "steps": 150,
+    "workers": 1,
+    "reinforcement": "paper",
+    "learning_rate": 0.01,
+    "reward_bound": 20.0,
+    "convergence_threshold": 0.95,
+    "evaluator": "episode",
+}
+
+
+def register(subparsers) -> None:
+    """Add the ``tune`` subcommand."""
+    p = subparsers.add_parser(
+        "tune",
+        help="learn the MPC weights with FALA (offline, no ROS)",
+        description="Learn the MPC's Q/R weights with finite action-set learning automata, "
+        "one full episode per iteration, until converged or --max-iterations.",
+    )
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    p.add_argument(
+        "--max-iterations", type=int, default=None,
+        help="stop after this many iterations if not converged (default 20000; with --resume "
+        "the checkpoint's)",
+    )
+    p.add_argument(
+        "--steps", type=int, default=None, help="episode length Nt in MPC steps (default 150)"
+    )
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json")
+    p.add_argument(
+        "--overwrite", action="store_true",
+        help="start afresh even if DIR already holds a run",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None,
+        help="evaluate K sampled weight sets per batch in K processes (default 1 = the paper's "
+        "sequential algorithm; K > 1 draws K sets from the same distribution before updating)",
+    )
+    p.add_argument(
+        "--reinforcement", choices=("paper", "spec"), default=None,
+        help="eq. 15 variant: 'paper' (J_mean-J)/(J-J_min) (default) or 'spec' "
+        "(J_mean-J)/(J_mean-J_min)",
+    )
+    p.add_argument("--learning-rate", type=float, default=None, help="lambda of eq. 17 (0.01)")
+    p.add_argument("--reward-bound", type=float, default=None, help="Rb of eq. 16 (20)")
+    p.add_argument(
+        "--convergence-threshold", type=float, default=None,
+        help="probability every automaton's best action must reach (0.95)",
+    )
+    p.add_argument(
+        "--no-cache", action="store_true",
+        help="re-fly weight sets already evaluated (results are identical; slower)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    # Hidden, for tests and measurements of the loop itself: a cheap synthetic cost.
+    p.add_argument("--evaluator", choices=("episode", "synthetic"), default=None,
+                   help=argparse.SUPPRESS)
+    p.add_argument("--synthetic-delay", type=float, default=0.0, help=argparse.SUPPRESS)
+    p.set_defaults(func=run)
+
+
+class ProgressLine:
+    """One-line progress on a stream: iteration, current/best cost, min of max-probabilities.
+
+    On a terminal the line is rewritten in place at most every ``interval`` s; otherwise a new
+    line is printed at most every ``interval_pipe`` s.
+    """
+
+    def __init__(self, stream: TextIO = sys.stderr, interval: float = 0.2,
+                 interval_pipe: float = 10.0) -> None:
+        self.stream = stream
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.interval = interval if self.tty else interval_pipe
+        self._last = -float("inf")
+        self._shown = False
+
+    def __call__(self, info) -> None:
+        now = time.monotonic()
+        if now - self._last < self.interval and not info.fala.converged:
+            return
+        self._last = now
+        fala = info.fala
+        best = fala.best[2] if fala.best is not None else float("nan")
+        text = (
+            f"tune: it {fala.iteration}/{info.max_iterations}  cost {info.step.cost:.4g}  "
+            f"best {best:.4g}  min max-p {fala.min_max_probability:.3f}  "
+            f"{info.wall_time_s:.0f} s"
+        )
+        if self.tty:
+            self.stream.write("\r" + text.ljust(90))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        if self._shown and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _resolve(args: argparse.Namespace) -> dict[str, Any]:
+    """Algorithm settings: given options, else the checkpoint's (with --resume), else defaults."""
+    from ..core.tuning import load_checkpoint
+
+    given = {k: getattr(args, k) for k in _DEFAULTS}
+    from_ckpt: dict[str, Any] = {}
+    ckpt = load_checkpoint(args.out) if args.resume else None
+    if ckpt is not None:
+        s = ckpt["settings"]
+        meta = s.get("metadata", {})
+        from_ckpt = {
+            "seed": s["seed"],
+            "workers": s["workers"],
+            "reinforcement": s["fala"]["reinforcement"],
+            "learning_rate": s["fala"]["learning_rate"],
+            "reward_bound": s["fala"]["reward_bound"],
+            "convergence_threshold": s["fala"]["convergence_threshold"],
+            "evaluator": meta.get("evaluator", "episode"),
+            "steps": meta.get("steps", _DEFAULTS["steps"]),
+        }
+        if args.max_iterations is None:
+            from_ckpt["max_iterations"] = ckpt.get("max_iterations")
+    resolved = {
+        k: given[k] if given[k] is not None else from_ckpt.get(k, _DEFAULTS[k]) for k in _DEFAULTS
+    }
+    resolved["max_iterations"] = (
+        args.max_iterations if args.max_iterations is not None else from_ckpt.get("max_iterations")
+    )
+    return resolved
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the tuning; prints the summary as JSON on stdout."""
+    from ..core.fala import FalaConfig
+    from ..core.tuning import (
+        DEFAULT_MAX_ITERATIONS,
+        EpisodeEvaluator,
+        SyntheticEvaluator,
+        run_tuning,
+    )
+
+    s = _resolve(args)
+    if s["steps"] < 1:
+        raise ValueError(f"--steps must be >= 1, got {s['steps']}")
+    max_iterations = s["max_iterations"]
+    if max_iterations is None:
+        max_iterations = DEFAULT_MAX_ITERATIONS
+    if max_iterations < 0:
+        raise ValueError(f"--max-iterations must be >= 0, got {max_iterations}")
+    config = FalaConfig(
+        learning_rate=s["learning_rate"],
+        reward_bound=s["reward_bound"],
+        convergence_threshold=s["convergence_threshold"],
+        reinforcement=s["reinforcement"],
+    )
+    if s["evaluator"] == "synthetic":
+        evaluate = SyntheticEvaluator(delay=max(0.0, args.synthetic_delay))
+        metadata = {"evaluator": "synthetic"}
+    else:
+        evaluate = EpisodeEvaluator(steps=s["steps"])
+        metadata = {"evaluator": "episode", "steps": s["steps"]}
+    progress = None if args.quiet else ProgressLine()
+    try:
+        summary = run_tuning(
+            args.out,
+            evaluate,
+            seed=s["seed"],
+            max_iterations=max_iterations,
+            config=config,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            workers=s["workers"],
+            cache=not args.no_cache,
+            metadata=metadata,
+            on_iteration=progress,
+        )
+    finally:
+        if progress is not None:
+            progress.close()
+    if not args.no_plots:
+        from ..plots_tuning import plot_cost, plot_fig2
+
+        plot_fig2(args.out)
+        plot_cost(args.out)
+    print(json.dumps(
+        {k: summary[k] for k in ("iterations", "converged", "best_cost", "learned_cost",
+                                 "learned_q", "learned_r", "wall_time_s", "seed")}
+    ))
+    return 0

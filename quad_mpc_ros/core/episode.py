@@ -1,0 +1,215 @@
+"""Receding-horizon closed loop on the nonlinear plant and the episode cost (SPEC 7, eq. 14).
+
+One episode: start in hover at ``x0``, plan with the MPC every T, apply U_0 to the nonlinear plant
+(zero-order hold over T), for ``steps`` steps. Tracking error e(t) = ||xi(t) - xi_target(t)|| after
+each step t = 1..steps; cost J_LA = sum_t e(t)^2 (eq. 14).
+
+Divergence (SPEC 7 choice): the episode ends early when the state becomes non-finite, the position
+error exceeds ``DivergenceBounds.position_error``, |phi| or |theta| exceed ``angle`` (the vehicle
+flips), or a rate exceeds ``rate``. Its cost is then the documented constant penalty
+``steps * position_error**2``: no episode that stays within the bounds can cost more, so a
+diverging weight set is always ranked below every non-diverging one, and learning goes on.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .dynamics import step as plant_step
+from .mpc import MPC, MpcOptions
+from .params import QuadParams
+
+#: Paper scenario (Section 5.1): hover at xi = [-5, -4.5, -6.5] m, target at the origin.
+PAPER_START = (-5.0, -4.5, -6.5)
+PAPER_TARGET = (0.0, 0.0, 0.0)
+PAPER_STEPS = 150  # SPEC 7 choice: Nt = 150 (15 s at T = 0.1 s)
+
+
+def hover_state(position: tuple[float, float, float] | np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """(12,) state hovering at ``position`` (m) with heading ``yaw`` (rad), all rates zero."""
+    x = np.zeros(12)
+    x[0:3] = position
+    x[5] = yaw
+    return x
+
+
+@dataclass(frozen=True)
+class DivergenceBounds:
+    """Bounds beyond which an episode counts as diverged (SPEC 7 choice).
+
+    position_error (m), angle (rad, on |phi| and |theta|), rate (rad/s, on every Euler rate).
+    """
+
+    position_error: float = 50.0
+    angle: float = math.pi / 2
+    rate: float = 50.0
+
+    def penalty(self, steps: int) -> float:
+        """Cost assigned to a diverged episode of ``steps`` steps: steps * position_error^2."""
+        return float(steps) * self.position_error**2
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """Recorded closed-loop episode; T = number of completed steps (``steps`` unless diverged).
+
+    time: (T+1,) s; states: (T+1, 12) plant states (true, not measured); targets: (T+1, 4)
+    position (m) + yaw (rad) targets; inputs: (T, 4) applied U; perturbations: (T, N, 4) g plans;
+    stage_costs, plan_costs: (T,) MPC stage cost and plan cost J; tracking_error: (T,) e(t) for
+    t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP iterations; methods: (T,) solver path
+    per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    targets: np.ndarray
+    inputs: np.ndarray
+    perturbations: np.ndarray
+    stage_costs: np.ndarray
+    plan_costs: np.ndarray
+    tracking_error: np.ndarray
+    solve_times: np.ndarray
+    iterations: np.ndarray
+    methods: tuple[str, ...]
+    cost: float
+    diverged: bool
+    steps: int
+
+    @property
+    def solver_failures(self) -> int:
+        """Number of steps where the MPC fell back to the clipped stabilising law."""
+        return sum(m == "fallback" for m in self.methods)
+
+    @property
+    def accumulated_error(self) -> np.ndarray:
+        """(T,) running sum of e(t)^2 (Fig. 5)."""
+        return np.cumsum(self.tracking_error**2)
+
+    @property
+    def final_position_error(self) -> float:
+        """e(T) in m (inf when the episode diverged)."""
+        if self.diverged or len(self.tracking_error) == 0:
+            return math.inf
+        return float(self.tracking_error[-1])
+
+
+def _diverged(x: np.ndarray, target: np.ndarray, bounds: DivergenceBounds) -> bool:
+    if not np.all(np.isfinite(x)):
+        return True
+    return bool(
+        np.linalg.norm(x[0:3] - target[0:3]) > bounds.position_error
+        or abs(x[3]) > bounds.angle
+        or abs(x[4]) > bounds.angle
+        or np.max(np.abs(x[9:12])) > bounds.rate
+    )
+
+
+def _as_target_fn(target) -> Callable[[float], np.ndarray]:
+    """Constant (3,)/(4,) target or callable t -> (3,)/(4,) -> callable t -> (4,)."""
+    def pad(v) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        if v.shape == (3,):
+            v = np.append(v, 0.0)
+        if v.shape != (4,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"target must be a finite (3,) or (4,) array, got {v!r}")
+        return v
+
+    if callable(target):
+        return lambda t: pad(target(t))
+    fixed = pad(PAPER_TARGET if target is None else target)
+    return lambda t: fixed
+
+
+def run_episode(
+    q: np.ndarray,
+    r: np.ndarray,
+    x0: np.ndarray | None = None,
+    target=None,
+    steps: int = PAPER_STEPS,
+    params: QuadParams = QuadParams(),
+    options: MpcOptions = MpcOptions(),
+    substeps: int = 4,
+    bounds: DivergenceBounds = DivergenceBounds(),
+    plant_params: QuadParams | None = None,
+    disturbance: Callable[[float], np.ndarray] | None = None,
+    measure: Callable[[np.ndarray], np.ndarray] | None = None,
+    mpc: MPC | None = None,
+) -> EpisodeResult:
+    """Fly one receding-horizon episode on the nonlinear plant.
+
+    q: (12,), r: (4,) weight diagonals; x0: (12,) initial state (default: paper start hover);
+    target: (3,)/(4,) fixed target or callable t (s) -> target (default: origin); steps: Nt.
+    params: the controller's model; plant_params: the plant's (default: the same, i.e. exact
+    model); disturbance: t -> (3,) world-frame force on the plant (N); measure: x -> the state
+    the controller sees (e.g. with sensor noise); mpc: an existing MPC to reuse (its weights are
+    set to (q, r)). substeps: RK4 sub-steps of the plant per T.
+    """
+    if int(steps) != steps or steps < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    steps = int(steps)
+    if mpc is None:
+        mpc = MPC(params, q, r, options=options)
+    else:
+        mpc.set_weights(q, r)
+    plant = params if plant_params is None else plant_params
+    dt = mpc.dt
+    x = hover_state(PAPER_START) if x0 is None else np.array(x0, dtype=float)
+    if x.shape != (12,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be a finite (12,) state, got {x0!r}")
+    target_fn = _as_target_fn(target)
+
+    n = mpc.horizon
+    states = np.empty((steps + 1, 12))
+    targets = np.empty((steps + 1, 4))
+    inputs = np.empty((steps, 4))
+    perts = np.empty((steps, n, 4))
+    stage = np.empty(steps)
+    plan = np.empty(steps)
+    err = np.empty(steps)
+    times = np.empty(steps)
+    iters = np.empty(steps, dtype=int)
+    methods: list[str] = []
+    states[0] = x
+    targets[0] = target_fn(0.0)
+    diverged = False
+    done = 0
+    for k in range(steps):
+        tgt = targets[k]
+        seen = x if measure is None else np.asarray(measure(x), dtype=float)
+        sol = mpc.solve(seen, tgt)
+        inputs[k] = sol.u
+        perts[k] = sol.g
+        stage[k], plan[k] = sol.stage_cost, sol.cost
+        times[k], iters[k] = sol.solve_time, sol.iterations
+        methods.append(sol.method)
+        f_ext = None if disturbance is None else disturbance(k * dt)
+        x = plant_step(x, sol.u, plant, dt, substeps, f_ext)
+        states[k + 1] = x
+        targets[k + 1] = target_fn((k + 1) * dt)
+        done = k + 1
+        e = float(np.linalg.norm(x[0:3] - targets[k + 1][0:3]))
+        err[k] = e if math.isfinite(e) else math.inf
+        if _diverged(x, targets[k + 1], bounds):
+            diverged = True
+            break
+    sl = slice(0, done)
+    cost = bounds.penalty(steps) if diverged else float(np.sum(err[sl] ** 2))  # eq. 14
+    return EpisodeResult(
+        time=np.arange(done + 1) * dt,
+        states=states[: done + 1].copy(),
+        targets=targets[: done + 1].copy(),
+        inputs=inputs[sl].copy(),
+        perturbations=perts[sl].copy(),
+        stage_costs=stage[sl].copy(),
+        plan_costs=plan[sl].copy(),
+        tracking_error=err[sl].copy(),
+        solve_times=times[sl].copy(),
+        iterations=iters[sl].copy(),
+        methods=tuple(methods),
+        cost=cost,
+        diverged=diverged,
+        steps=steps,
+    )

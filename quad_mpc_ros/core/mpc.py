@@ -1,0 +1,414 @@
+"""Dual-mode MPC: perturbations on a stabilising LQR law, condensed QP (paper eqs. 8-12, SPEC 5).
+
+Coordinates are errors to the target: dX = X - X_target (position, wrapped yaw), dU = U - Ue,
+Ue = [m g, 0, 0, 0]. The law dU_k = -Kcl dX_k + g_k (eq. 10) is expanded over the horizon N
+(eqs. 9, 11) so the cost (eq. 8) is a quadratic in G = [g_0 ... g_{N-1}] (4N unknowns)::
+
+    J(G) = 1/2 G' H G + (F dX0)' G + dX0' W dX0
+
+H depends only on the weights (and the model), so the QP is set up once per weight set and each
+step only updates its linear term and bounds (warm-started from the shifted previous plan).
+
+Constraints (eq. 12): U1 in [u1_min, u1_max] on every predicted input (hard); |phi|, |theta|,
+|yaw error| <= angle_max and |rates| <= rate_max on every predicted state (soft: SPEC 5 choice).
+Soft constraints use one non-negative slack per bounded quantity (6 slacks, each bounding that
+quantity's worst violation over the horizon) with an exact L1 penalty plus a small quadratic term.
+
+Fast path: the cost is strictly convex, so when the unconstrained optimum -H^-1 F dX0 satisfies
+every bound it *is* the QP optimum (with zero slack). This is checked exactly and, when true, no
+iterative solve is needed (the usual case once the vehicle approaches the target).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .linearize import METHODS, hover_model
+from .lqr import DARE_EPSILON, stabilizing_gain
+from .params import QuadParams
+from .qp import BACKENDS, QpSettings, make_backend
+from .weights import PAPER_LEARNED, validate_weights
+
+#: Indices of the bounded state entries in dX: phi, theta, psi (angles), and their rates.
+ANGLE_IDX = (3, 4, 5)
+RATE_IDX = (9, 10, 11)
+BOUNDED_IDX = ANGLE_IDX + RATE_IDX
+
+
+@dataclass(frozen=True)
+class MpcOptions:
+    """Solver and formulation options.
+
+    discretization: "euler" (paper eq. 7) or "zoh".
+    solver: QP back-end, "osqp" (default) or "daqp" (see ``quad_mpc_ros.core.qp``).
+    qp: back-end settings.
+    soft_penalty_linear / soft_penalty_quadratic: exact-penalty weights on state-bound slacks.
+    dare_epsilon: regularisation of R_i in the DARE only (SPEC 5).
+    fast_path: use the closed-form optimum when no bound is active (exact, see module doc).
+    """
+
+    discretization: str = "euler"
+    solver: str = "osqp"
+    qp: QpSettings = QpSettings()
+    soft_penalty_linear: float = 1e5
+    soft_penalty_quadratic: float = 1e2
+    dare_epsilon: float = DARE_EPSILON
+    fast_path: bool = True
+
+    def __post_init__(self) -> None:
+        if self.solver not in BACKENDS:
+            raise ValueError(f"solver must be one of {BACKENDS}, got {self.solver!r}")
+        if self.discretization not in METHODS:
+            raise ValueError(f"discretization must be one of {METHODS}, got {self.discretization!r}")
+        if not (self.soft_penalty_linear > 0 and self.soft_penalty_quadratic >= 0):
+            raise ValueError("soft penalties must be positive (linear) and >= 0 (quadratic)")
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """Result of one MPC step.
+
+    u: (4,) applied input [U1 (N), U2 (N), U3 (N), U4 (N m)], always finite, U1 within limits.
+    g: (N, 4) optimal perturbations g_k (zeros on fallback).
+    predicted_states: (N, 12) predicted absolute states X_1..X_N (linear model).
+    predicted_inputs: (N, 4) predicted absolute inputs U_0..U_{N-1} (U_0 before clipping).
+    status: "closed_form", the QP back-end's status text, or "fallback: <reason>".
+    method: "closed_form" | "qp" | "fallback" (the back-end is MpcOptions.solver).
+    iterations: QP solver iterations (0 for the closed form).
+    solve_time: wall time of the step (s).
+    stage_cost: dX0' Q dX0 + dU0' R dU0 for the applied input.
+    cost: the plan's cost J (eq. 8) including the terminal term.
+    """
+
+    u: np.ndarray
+    g: np.ndarray
+    predicted_states: np.ndarray
+    predicted_inputs: np.ndarray
+    status: str
+    method: str
+    iterations: int
+    solve_time: float
+    stage_cost: float
+    cost: float
+
+    @property
+    def fallback(self) -> bool:
+        """True when the stabilising law was applied because the QP had no usable solution."""
+        return self.method == "fallback"
+
+
+@dataclass
+class _Problem:
+    """Matrices of the condensed QP for one weight set and one hover heading."""
+
+    k: np.ndarray  # (4, 12) LQR gain Kcl
+    p: np.ndarray  # (12, 12) terminal weight
+    sx: np.ndarray  # (12N, 12) dX_{1..N} from dX0
+    sg: np.ndarray  # (12N, 4N) dX_{1..N} from G
+    ux: np.ndarray  # (4N, 12) dU_{0..N-1} from dX0
+    ug: np.ndarray  # (4N, 4N) dU_{0..N-1} from G
+    h: np.ndarray  # (4N, 4N) Hessian
+    f: np.ndarray  # (4N, 12) linear term map, q = F dX0
+    w: np.ndarray  # (12, 12) constant term map
+    m_unc: np.ndarray  # (4N, 12) unconstrained optimum map, G* = M dX0
+    cu: np.ndarray  # (N, 4N) U1 rows of ug
+    cux: np.ndarray  # (N, 12) U1 rows of ux
+    cs: np.ndarray  # (6N, 4N) bounded-state rows of sg
+    csx: np.ndarray  # (6N, 12) bounded-state rows of sx
+    bound: np.ndarray  # (6N,) state bounds
+    quantity: np.ndarray  # (6N,) index into BOUNDED_IDX of each bounded-state row
+    hard: object | None = None  # QP back-end, hard state bounds (set up lazily)
+    soft: object | None = None  # QP back-end with slacks (set up lazily, rarely needed)
+
+
+class MPC:
+    """Dual-mode MPC guidance for the quadcopter (paper Section 3).
+
+    params: vehicle model; q: (12,) Q_i diagonal; r: (4,) R_i diagonal; horizon: N (steps);
+    dt: T (s); options: :class:`MpcOptions`. Defaults: QBall 2, paper-learned weights, N=30, T=0.1.
+    """
+
+    def __init__(
+        self,
+        params: QuadParams = QuadParams(),
+        q: np.ndarray = PAPER_LEARNED.q,
+        r: np.ndarray = PAPER_LEARNED.r,
+        horizon: int | None = None,
+        dt: float | None = None,
+        options: MpcOptions = MpcOptions(),
+    ) -> None:
+        self.params = params
+        self.horizon = int(params.horizon if horizon is None else horizon)
+        if self.horizon < 1 or self.horizon != (params.horizon if horizon is None else horizon):
+            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+        self.dt = float(params.dt if dt is None else dt)
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self.options = options
+        self.ue = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
+        self.q, self.r = validate_weights(q, r)
+        self._yaw = 0.0
+        self._prob = self._build(self.q, self.r, self._yaw)
+        self._prev_g: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ set-up
+    def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
+        """Replace Q_i, R_i diagonals; rebuilds gain, terminal weight and QP (once per set)."""
+        q, r = validate_weights(q, r)
+        self._prob = self._build(q, r, self._yaw)
+        self.q, self.r = q, r
+        self._prev_g = None
+
+    @property
+    def gain(self) -> np.ndarray:
+        """(4, 12) stabilising gain Kcl of the current weight set."""
+        return self._prob.k
+
+    @property
+    def terminal_weight(self) -> np.ndarray:
+        """(12, 12) terminal weight P (DARE solution) of the current weight set."""
+        return self._prob.p
+
+    def _build(self, q: np.ndarray, r: np.ndarray, yaw: float) -> _Problem:
+        """Condensed QP matrices for weights (q, r) linearised at heading ``yaw`` (rad)."""
+        n, nx, nu = self.horizon, 12, 4
+        a, b = hover_model(self.params, self.dt, self.options.discretization, yaw)
+        k, p = stabilizing_gain(a, b, q, r, self.options.dare_epsilon)
+        phi = a - b @ k  # closed-loop matrix
+        # eq. 9 / 11 expanded: dX_k = Phi^k dX0 + sum_{j<k} Phi^{k-1-j} B g_j
+        phi_pow = [np.eye(nx)]
+        for _ in range(n):
+            phi_pow.append(phi @ phi_pow[-1])
+        phi_b = [pw @ b for pw in phi_pow[:n]]
+        sx = np.vstack(phi_pow[1:])
+        sg = np.zeros((nx * n, nu * n))
+        for row in range(n):  # predicted state index row+1
+            for j in range(row + 1):
+                sg[row * nx:(row + 1) * nx, j * nu:(j + 1) * nu] = phi_b[row - j]
+        # dU_0 = -K dX0 + g_0; dU_k = -K dX_k + g_k
+        ux = np.vstack([-k] + [-k @ phi_pow[i] for i in range(1, n)])
+        ug = np.eye(nu * n)
+        for i in range(1, n):
+            ug[i * nu:(i + 1) * nu, :] -= k @ sg[(i - 1) * nx:i * nx, :]
+        qm, rm = np.diag(q), np.diag(r)
+        qbar = scipy.linalg.block_diag(*([qm] * (n - 1) + [qm + p]))  # eq. 8 incl. terminal
+        rbar = scipy.linalg.block_diag(*([rm] * n))
+        sgq, ugr = sg.T @ qbar, ug.T @ rbar
+        h = 2.0 * (sgq @ sg + ugr @ ug)
+        h = 0.5 * (h + h.T)
+        f = 2.0 * (sgq @ sx + ugr @ ux)
+        w = sx.T @ qbar @ sx + ux.T @ rbar @ ux
+        chol = scipy.linalg.cho_factor(h)
+        m_unc = -scipy.linalg.cho_solve(chol, f)
+        lim = self.params.limits
+        rows = [(i * nx + j, lim.angle_max if j in ANGLE_IDX else lim.rate_max)
+                for i in range(n) for j in BOUNDED_IDX]
+        # A predicted quantity the perturbations cannot influence (the angles at k = 1 depend
+        # only on the current state, since B drives the rates) cannot be constrained: such rows
+        # are dropped instead of making the QP infeasible whenever the current rates are high.
+        rows = [(i, b_) for i, b_ in rows if np.any(sg[i] != 0.0)]
+        sel = np.array([i for i, _ in rows])
+        bound = np.array([b_ for _, b_ in rows])
+        prob = _Problem(
+            k=k, p=p, sx=sx, sg=sg, ux=ux, ug=ug, h=h, f=f, w=w, m_unc=m_unc,
+            cu=ug[0::nu, :], cux=ux[0::nu, :], cs=sg[sel, :], csx=sx[sel, :], bound=bound,
+            quantity=np.array([BOUNDED_IDX.index(i % nx) for i, _ in rows]),
+        )
+        return prob  # QP back-ends are set up lazily: most steps need only the closed form
+
+    def _soft_matrices(self, prob: _Problem) -> tuple[np.ndarray, np.ndarray]:
+        """(H, A) of the soft QP over z = [G (4N), s (6)]: one slack per bounded quantity."""
+        n, ng, ns = self.horizon, 4 * self.horizon, len(BOUNDED_IDX)
+        h = scipy.linalg.block_diag(prob.h, 2.0 * self.options.soft_penalty_quadratic * np.eye(ns))
+        slack_map = np.eye(ns)[prob.quantity]  # row (k, i) -> slack i
+        a = np.vstack(
+            [
+                np.hstack([prob.cu, np.zeros((n, ns))]),
+                np.hstack([prob.cs, -slack_map]),  # upper bounds: cs G - s <= b - offset
+                np.hstack([prob.cs, slack_map]),  # lower bounds: cs G + s >= -b - offset
+                np.hstack([np.zeros((ns, ng)), np.eye(ns)]),  # s >= 0
+            ]
+        )
+        return h, a
+
+    def _bounds(self, prob: _Problem, dx0: np.ndarray, soft: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds (lo, hi) of the hard or soft QP rows for initial error dX0 (12,)."""
+        lim = self.params.limits
+        mg = self.ue[0]
+        u1_off = prob.cux @ dx0
+        s_off = prob.csx @ dx0
+        u_lo, u_hi = lim.u1_min - mg - u1_off, lim.u1_max - mg - u1_off
+        if not soft:
+            return (
+                np.concatenate([u_lo, -prob.bound - s_off]),
+                np.concatenate([u_hi, prob.bound - s_off]),
+            )
+        ns = len(BOUNDED_IDX)
+        inf = np.full(s_off.shape, np.inf)
+        lo = np.concatenate([u_lo, -inf, -prob.bound - s_off, np.zeros(ns)])
+        hi = np.concatenate([u_hi, prob.bound - s_off, inf, np.full(ns, np.inf)])
+        return lo, hi
+
+    # ------------------------------------------------------------------ per step
+    def error_state(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """dX (12,) = X - X_target with the yaw error wrapped to [-pi, pi)."""
+        dx = x.copy()
+        dx[0:3] -= target[0:3]
+        dx[5] = (x[5] - target[3] + math.pi) % (2.0 * math.pi) - math.pi
+        return dx
+
+    def _check_inputs(self, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (12,):
+            raise ValueError(f"x must have shape (12,), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"x must be finite, got {x.tolist()}")
+        target = np.asarray(target, dtype=float)
+        if target.shape == (3,):
+            target = np.append(target, 0.0)
+        if target.shape != (4,):
+            raise ValueError(f"target must have shape (3,) or (4,), got {target.shape}")
+        if not np.all(np.isfinite(target)):
+            raise ValueError(f"target must be finite, got {target.tolist()}")
+        return x, target
+
+    def solve(self, x: np.ndarray, target: np.ndarray = np.zeros(3)) -> MpcSolution:
+        """One receding-horizon step: plan from state ``x`` toward ``target``.
+
+        x: (12,) current state, SI units; target: (3,) position (m) or (4,) position + yaw (rad).
+        Returns the applied input U_0 = Ue - Kcl dX0 + g_0* and the plan (see MpcSolution).
+        Raises ValueError on bad shapes or non-finite values.
+        """
+        t0 = time.perf_counter()
+        x, target = self._check_inputs(x, target)
+        if target[3] != self._yaw:
+            self._yaw = float(target[3])
+            self._prob = self._build(self.q, self.r, self._yaw)
+            self._prev_g = None
+        prob = self._prob
+        dx0 = self.error_state(x, target)
+        g, status, method, iters = None, "closed_form", "closed_form", 0
+        if self.options.fast_path:
+            g_unc = prob.m_unc @ dx0
+            if self._feasible(prob, dx0, g_unc):
+                g = g_unc
+        if g is None:
+            g, status, iters = self._solve_qp(prob, dx0)
+            method = "qp"
+        if g is None or not np.all(np.isfinite(g)):
+            return self._fallback(dx0, target, status, iters, t0)
+        return self._make_solution(dx0, target, g, status, method, iters, t0)
+
+    def _feasible(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray) -> bool:
+        """True when perturbations G (4N,) satisfy every input and state bound exactly."""
+        lim = self.params.limits
+        u1 = self.ue[0] + prob.cu @ g + prob.cux @ dx0
+        if u1.min() < lim.u1_min or u1.max() > lim.u1_max:
+            return False
+        return bool(np.all(np.abs(prob.cs @ g + prob.csx @ dx0) <= prob.bound))
+
+    def _within(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray, tol: float = 1e-3) -> bool:
+        """Whether a back-end's hard-QP answer G really meets the state bounds (to ``tol``, in
+        rad or rad/s: the solvers' own tolerance, far below anything that matters in flight)."""
+        return bool(np.all(np.abs(prob.cs @ g + prob.csx @ dx0) <= prob.bound + tol))
+
+    def _solve_qp(self, prob: _Problem, dx0: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+        """Constrained solve for dX0; returns (G or None, status text, iterations).
+
+        Two phases, one problem: the QP with hard state bounds is tried first; only when it is
+        infeasible is the slack (soft) QP solved. With an exact penalty both have the same
+        optimum whenever the hard QP is feasible, and the hard QP is far easier for OSQP.
+        """
+        o = self.options
+        ng, ns = 4 * self.horizon, len(BOUNDED_IDX)
+        qg = prob.f @ dx0
+        warm = None
+        if self._prev_g is not None:  # shifted previous plan; the law takes over at the end
+            warm = np.concatenate([self._prev_g[4:], np.zeros(4)])
+        if prob.hard is None:
+            prob.hard = make_backend(o.solver, prob.h, np.vstack([prob.cu, prob.cs]), o.qp)
+        lo, hi = self._bounds(prob, dx0, soft=False)
+        res = prob.hard.solve(qg, lo, hi, warm)
+        iters = res.iterations
+        if res.ok and self._within(prob, dx0, res.x):
+            return res.x, res.status, iters
+        if prob.soft is None:
+            prob.soft = make_backend(o.solver, *self._soft_matrices(prob), o.qp)
+        lo, hi = self._bounds(prob, dx0, soft=True)
+        q_soft = np.concatenate([qg, np.full(ns, o.soft_penalty_linear)])
+        x0 = None if warm is None else np.concatenate([warm, np.zeros(ns)])
+        res2 = prob.soft.solve(q_soft, lo, hi, x0)
+        iters += res2.iterations
+        status = f"soft: {res2.status} (hard: {res.status})"
+        if not res2.ok:
+            return None, status, iters
+        return res2.x[:ng], status, iters
+
+    def _make_solution(
+        self, dx0: np.ndarray, target: np.ndarray, g: np.ndarray, status: str, method: str,
+        iters: int, t0: float,
+    ) -> MpcSolution:
+        prob = self._prob
+        lim = self.params.limits
+        du = prob.ux @ dx0 + prob.ug @ g
+        u = self.ue + du[:4]
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        if not np.all(np.isfinite(u)):
+            return self._fallback(dx0, target, "non-finite input", iters, t0)
+        self._prev_g = g
+        dx_pred = (prob.sx @ dx0 + prob.sg @ g).reshape(self.horizon, 12)
+        cost = float(0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0)
+        return MpcSolution(
+            u=u,
+            g=g.reshape(self.horizon, 4).copy(),
+            predicted_states=self._absolute(dx_pred, target),
+            predicted_inputs=self.ue + du.reshape(self.horizon, 4),
+            status=status,
+            method=method,
+            iterations=iters,
+            solve_time=time.perf_counter() - t0,
+            stage_cost=self._stage_cost(dx0, u),
+            cost=cost,
+        )
+
+    def _absolute(self, dx: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Error states (..., 12) -> absolute states (position and yaw offset by the target)."""
+        out = dx.copy()
+        out[..., 0:3] += target[0:3]
+        out[..., 5] += target[3]
+        return out
+
+    def _stage_cost(self, dx0: np.ndarray, u: np.ndarray) -> float:
+        du = u - self.ue
+        return float(dx0 @ (self.q * dx0) + du @ (self.r * du))
+
+    def _fallback(
+        self, dx0: np.ndarray, target: np.ndarray, reason: str, iters: int, t0: float
+    ) -> MpcSolution:
+        """Stabilising law with U1 clipped to its bounds (SPEC 5 failure mode)."""
+        lim = self.params.limits
+        k = self._prob.k
+        u = self.ue - k @ dx0
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)
+        if not np.all(np.isfinite(u)):  # cannot happen for finite dX0; keep the guarantee anyway
+            u = self.ue.copy()
+        self._prev_g = None
+        # prediction under the pure law (g = 0)
+        dx_pred = (self._prob.sx @ dx0).reshape(self.horizon, 12)
+        du = (self._prob.ux @ dx0).reshape(self.horizon, 4)
+        return MpcSolution(
+            u=u,
+            g=np.zeros((self.horizon, 4)),
+            predicted_states=self._absolute(dx_pred, target),
+            predicted_inputs=self.ue + du,
+            status=f"fallback: {reason}",
+            method="fallback",
+            iterations=iters,
+            solve_time=time.perf_counter() - t0,
+            stage_cost=self._stage_cost(dx0, u),
+            cost=float(dx0 @ self._prob.w @ dx0),
+        )

@@ -1,0 +1,153 @@
+"""Named MPC weight sets (SPEC section 9) and their YAML (ROS parameter file) form.
+
+A weight set is the diagonal of Q_i (12 entries, state order of SPEC 1) and of R_i (4 entries).
+Files use the ROS 2 parameter-file layout read by the ``mpc_guidance`` node::
+
+    mpc_guidance:
+      ros__parameters:
+        q_weights: [2.0, 1.0, ...]   # 12 values
+        r_weights: [1.0, 4.0, ...]   # 4 values
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+N_Q = 12
+N_R = 4
+NODE_NAME = "mpc_guidance"
+
+
+def validate_weights(q: Any, r: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Check and convert weights: q (12,), r (4,), finite and >= 0, q not all zero.
+
+    Returns float copies; raises ValueError naming the offending argument.
+    """
+    q = np.array(q, dtype=float).reshape(-1) if np.ndim(q) else np.array([q], dtype=float)
+    r = np.array(r, dtype=float).reshape(-1) if np.ndim(r) else np.array([r], dtype=float)
+    if q.shape != (N_Q,):
+        raise ValueError(f"q must have {N_Q} entries (Q_i diagonal), got shape {q.shape}")
+    if r.shape != (N_R,):
+        raise ValueError(f"r must have {N_R} entries (R_i diagonal), got shape {r.shape}")
+    for name, w in (("q", q), ("r", r)):
+        if not np.all(np.isfinite(w)):
+            raise ValueError(f"{name} must be finite, got {w.tolist()}")
+        if np.any(w < 0):
+            raise ValueError(f"{name} must be >= 0, got {w.tolist()}")
+    if not np.any(q > 0):
+        raise ValueError("q must not be all zero (the MPC would not track anything)")
+    return q, r
+
+
+@dataclass(frozen=True, eq=False)
+class WeightSet:
+    """A named pair of diagonal weights: q (12,) for Q_i, r (4,) for R_i (dimensionless)."""
+
+    name: str
+    q: np.ndarray
+    r: np.ndarray
+
+    def __post_init__(self) -> None:
+        q, r = validate_weights(self.q, self.r)
+        q.setflags(write=False)
+        r.setflags(write=False)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "r", r)
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, WeightSet)
+            and np.array_equal(self.q, other.q)
+            and np.array_equal(self.r, other.r)
+        )
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.q.tolist()), tuple(self.r.tolist())))
+
+
+# eq. 20: weights learned by FALA in the paper
+PAPER_LEARNED = WeightSet(
+    "paper-learned",
+    np.array([2, 1, 1, 256, 256, 512, 4, 1, 16, 4, 8, 64], dtype=float),
+    np.array([1, 4, 64, 4], dtype=float),
+)
+# eq. 21: "previous work", trial-and-error weights
+TRIAL_AND_ERROR = WeightSet(
+    "trial-and-error",
+    np.array([1, 1, 0.1, 100, 100, 1000, 50, 5, 0.1, 100, 10, 0.1], dtype=float),
+    np.array([10, 0, 0, 0], dtype=float),
+)
+NAMED = {ws.name: ws for ws in (PAPER_LEARNED, TRIAL_AND_ERROR)}
+
+
+def to_parameter_dict(ws: WeightSet, node_name: str = NODE_NAME) -> dict:
+    """ROS parameter-file mapping for ``ws`` (see module docstring)."""
+    return {
+        node_name: {
+            "ros__parameters": {
+                "q_weights": [float(v) for v in ws.q],
+                "r_weights": [float(v) for v in ws.r],
+            }
+        }
+    }
+
+
+def save_weights(ws: WeightSet, path: str | os.PathLike, node_name: str = NODE_NAME) -> Path:
+    """Write ``ws`` as a ROS parameter file, atomically (temp file, fsync, rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = f"# weight set: {ws.name}\n" + yaml.safe_dump(
+        to_parameter_dict(ws, node_name), default_flow_style=None, sort_keys=False
+    )
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightSet:
+    """Read a weight set from a ROS parameter file.
+
+    Accepts the node's own key, the ``/**`` wildcard key, or a single top-level node key.
+    Raises ValueError when the file has no ``q_weights`` / ``r_weights`` or they are invalid.
+    """
+    path = Path(path)
+    with open(path) as fh:
+        doc = yaml.safe_load(fh)
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: not a ROS parameter file (expected a mapping)")
+    section = None
+    for key in (node_name, f"/{node_name}", "/**"):
+        if isinstance(doc.get(key), dict):
+            section = doc[key]
+            break
+    if section is None and len(doc) == 1:
+        section = next(iter(doc.values()))
+    params = section.get("ros__parameters") if isinstance(section, dict) else None
+    if not isinstance(params, dict) or "q_weights" not in params or "r_weights" not in params:
+        raise ValueError(
+            f"{path}: expected '{node_name}: ros__parameters: {{q_weights, r_weights}}'"
+        )
+    return WeightSet(path.stem, params["q_weights"], params["r_weights"])
+
+
+def resolve_weights(spec: str) -> WeightSet:
+    """A named set (``paper-learned``, ``trial-and-error``) or the path of a YAML file."""
+    if spec in NAMED:
+        return NAMED[spec]
+    if Path(spec).is_file():
+        return load_weights(spec)
+    raise ValueError(f"weights {spec!r}: not one of {sorted(NAMED)} and not an existing file")

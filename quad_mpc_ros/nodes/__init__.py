@@ -1,0 +1,1 @@
+"""Thin rclpy adapters: parameters, messages, timers, services -> core and mcap_io calls."""

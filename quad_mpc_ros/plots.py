@@ -1,0 +1,95 @@
+"""The paper's figures as PNG files, from plain arrays (no ROS, no episode objects).
+
+The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) and
+``quad-mpc report`` (arrays read back from an MCAP log). matplotlib runs on the Agg backend.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def plot_positions(
+    time: np.ndarray, positions: np.ndarray, targets: np.ndarray | None, path: str | Path
+) -> Path:
+    """Fig. 3: x, y, z (m) vs time (s). positions, targets: (T, 3)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, name in enumerate("xyz"):
+        (line,) = ax.plot(time, positions[:, i], label=name)
+        if targets is not None:
+            ax.plot(time, targets[:, i], "--", color=line.get_color(), lw=0.8,
+                    label=f"{name} target")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position (m)")
+    ax.set_title("Position vs time (Fig. 3)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(ncol=2, fontsize=8)
+    return _save(fig, path)
+
+
+def plot_stage_cost(time: np.ndarray, stage_cost: np.ndarray, path: str | Path) -> Path:
+    """Fig. 4: MPC stage cost dX'QdX + dU'RdU (dimensionless) vs time (s)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(time, stage_cost)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("stage cost (-)")
+    ax.set_yscale("log" if np.all(np.asarray(stage_cost) > 0) else "linear")
+    ax.set_title("MPC stage cost vs time (Fig. 4)")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_perturbations(time: np.ndarray, g0: np.ndarray, path: str | Path) -> Path:
+    """Fig. 6: applied perturbations g_0 (T, 4) vs time (s); g1 in N, g2, g3 in N, g4 in N m."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    units = ["N", "N", "N", "N m"]
+    for i in range(4):
+        ax.plot(time, g0[:, i], label=f"g{i + 1} ({units[i]})")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("perturbation g_0")
+    ax.set_title("Perturbations on the stabilising law (Fig. 6)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_accumulated_error(
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]], path: str | Path
+) -> Path:
+    """Fig. 5: accumulated squared tracking error sum e^2 (m^2) vs time (s), one line per set.
+
+    series: name -> (time (T,), tracking error e (T,) in m).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, (t, e) in series.items():
+        ax.plot(t, np.cumsum(np.asarray(e) ** 2), label=name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("accumulated error sum e^2 (m^2)")
+    ax.set_title("Accumulated tracking error (Fig. 5)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,129 @@
+"""Plots of the FALA tuning (paper Fig. 2, cost per iteration) and of the comparison (Fig. 5).
+
+matplotlib (Agg backend) is imported inside the functions, so importing this module is cheap.
+Inputs are the files written by :func:`quad_mpc_ros.core.tuning.run_tuning`.
+"""
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .core.tuning import HISTORY_FILE, PROBABILITIES_FILE
+
+FIG2_FILE = "fig2_probabilities.png"
+COST_FILE = "cost_per_iteration.png"
+FIG5_FILE = "fig5_accumulated_error.png"
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_csv_columns(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A numeric CSV file with a header as {column: (rows,) float array}."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        rows = [list(map(float, row)) for row in reader if row]
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def plot_fig2(
+    out_dir: str | os.PathLike,
+    path: str | os.PathLike | None = None,
+    automata: Sequence[str] = ("q_x", "q_y", "q_z"),
+) -> Path:
+    """Fig. 2: probability of the chosen action of the x, y, z automata vs iteration.
+
+    The chosen action of an automaton is its most probable action after the last iteration.
+    Reads ``probabilities.csv`` in ``out_dir``; writes ``path`` (default ``out_dir/fig2...png``).
+    """
+    from .core.fala import FalaConfig
+    from .core.tuning import load_checkpoint
+
+    out = Path(out_dir)
+    cols = read_csv_columns(out / PROBABILITIES_FILE)
+    it = cols["iteration"]
+    ckpt = load_checkpoint(out)
+    actions = ckpt["settings"]["fala"]["actions"] if ckpt else FalaConfig().actions
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name in automata:
+        keys = sorted(
+            (k for k in cols if k.startswith(f"p_{name}_") and k.rsplit("_", 1)[1].isdigit()),
+            key=lambda k: int(k.rsplit("_", 1)[1]),
+        )
+        if not keys:
+            raise ValueError(f"{out / PROBABILITIES_FILE}: no columns for automaton {name!r}")
+        p = np.stack([cols[k] for k in keys], axis=1)  # (iterations, Na)
+        chosen = int(np.argmax(p[-1])) if len(p) else 0
+        label = f"{name} (weight {actions[chosen]:g})" if len(keys) == len(actions) else name
+        ax.plot(it, p[:, chosen] if len(p) else [], label=label)
+    ax.set_xlabel("iteration n")
+    ax.set_ylabel("probability of chosen action (-)")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("FALA convergence of the translational-position weights (Fig. 2)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    dest = Path(path) if path is not None else out / FIG2_FILE
+    fig.savefig(dest, dpi=120)
+    plt.close(fig)
+    return dest
+
+
+def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None) -> Path:
+    """Episode cost J_LA(n) per iteration, with the running minimum and mean (log scale)."""
+    out = Path(out_dir)
+    cols = read_csv_columns(out / HISTORY_FILE)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    it = cols["iteration"]
+    ax.plot(it, cols["cost"], ".", ms=2, alpha=0.5, label="J_LA(n)")
+    ax.plot(it, cols["j_min"], label="J_min")
+    ax.plot(it, cols["j_mean"], label="J_mean")
+    if len(it) and np.all(cols["cost"] > 0):
+        ax.set_yscale("log")
+    ax.set_xlabel("iteration n")
+    ax.set_ylabel("episode cost J_LA (m^2)")
+    ax.set_title("Episode cost per FALA iteration (eq. 14)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    dest = Path(path) if path is not None else out / COST_FILE
+    fig.savefig(dest, dpi=120)
+    plt.close(fig)
+    return dest
+
+
+def plot_fig5(
+    curves: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str | os.PathLike
+) -> Path:
+    """Fig. 5: accumulated squared error sum e^2 (m^2) vs time (s), one line per weight set.
+
+    curves: (label, time (T,) s, accumulated error (T,) m^2).
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, t, acc in curves:
+        ax.plot(t, acc, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("accumulated error sum e^2 (m^2)")
+    ax.set_title("Accumulated tracking error (Fig. 5)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    dest = Path(path)
+    fig.savefig(dest, dpi=120)
+    plt.close(fig)
+    return dest

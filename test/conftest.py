@@ -1,0 +1,25 @@
+"""Shared fixtures for the quad_mpc_ros test suite."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core.episode import PAPER_START, hover_state
+from quad_mpc_ros.core.params import QuadParams
+
+
+@pytest.fixture
+def params() -> QuadParams:
+    """QBall 2 parameters (paper Table 1)."""
+    return QuadParams()
+
+
+@pytest.fixture
+def paper_start() -> np.ndarray:
+    """(12,) hover state at the paper's start position."""
+    return hover_state(PAPER_START)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
