@@ -10,7 +10,7 @@ how much of the budget the ROS transport and executor take.
     .venv/bin/python bench/bench_recorder.py --payload 80000 --rates 100 500 1000 2000
 
 Publisher QoS: reliable, keep_last(--pub-depth, default 1000), so drops are the recorder's
-(its subscription depth is its ``qos_depth`` parameter, default 100).
+(its subscription depth is its ``qos_depth`` parameter, default 1000).
 """
 from __future__ import annotations
 
@@ -27,13 +27,36 @@ from ros_helpers import RosTestEnv  # noqa: E402
 
 
 def make_message(index: int, payload: int):
-    """Float64MultiArray whose data[0] is ``index`` and whose CDR size is about ``payload`` B."""
+    """Float64MultiArray whose data[0] is ``index`` and whose CDR size is about ``payload`` B.
+
+    The rest is pseudo-random, rounded to 3 decimals (compresses about like sensor data, not
+    like zeros), so zstd does real work.
+    """
+    import random
+
     from std_msgs.msg import Float64MultiArray
 
+    rng = random.Random(index)
     n = max(1, (payload - 32) // 8)
     msg = Float64MultiArray()
-    msg.data = [float(index)] + [0.5] * (n - 1)
+    msg.data = [float(index)] + [round(rng.uniform(-10.0, 10.0), 3) for _ in range(n - 1)]
     return msg
+
+
+def _with_index(cdr: bytes, index: int) -> bytes:
+    """``cdr`` (a serialised :func:`make_message`) with data[0] replaced by ``index``.
+
+    Cheaper than serialising every message, so the publisher loop can reach high rates.
+    data[0] sits right after the sequence length (offset found by serialising a marker).
+    """
+    import struct
+
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    marker = struct.pack("<d", 12345.678)
+    pos = serialize_message(Float64MultiArray(data=[12345.678])).find(marker)
+    return cdr[:pos] + struct.pack("<d", float(index)) + cdr[pos + 8:]
 
 
 def bench_writer_only(tmp: Path, payload: int, count: int) -> tuple[float, float]:
@@ -42,7 +65,7 @@ def bench_writer_only(tmp: Path, payload: int, count: int) -> tuple[float, float
 
     from quad_mpc_ros.mcap_io.writer import McapLogWriter
 
-    data = [serialize_message(make_message(i, payload)) for i in range(count)]
+    data = [serialize_message(make_message(i % 100, payload)) for i in range(count)]
     with McapLogWriter(tmp / "writer_only.mcap") as writer:
         writer.add_topic("/bench", "std_msgs/msg/Float64MultiArray")
         t0 = time.perf_counter()
@@ -83,7 +106,8 @@ def run_levels(args: argparse.Namespace, tmp: Path) -> list[dict]:
         )
         for rate, pub in pubs.items():
             count = max(1, int(rate * args.seconds))
-            data = [serialize_message(make_message(i, args.payload)) for i in range(count)]
+            base = [serialize_message(make_message(i, args.payload)) for i in range(min(count, 100))]
+            data = [_with_index(base[i % len(base)], i) for i in range(count)]
             t0 = time.perf_counter()
             for i, d in enumerate(data):
                 target = t0 + i / rate
@@ -117,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=2.0, help="publishing time per level")
     parser.add_argument("--payload", type=int, default=1000, help="approx. message size, bytes")
     parser.add_argument("--pub-depth", type=int, default=1000)
-    parser.add_argument("--qos-depth", type=int, default=100, help="recorder qos_depth")
+    parser.add_argument("--qos-depth", type=int, default=1000, help="recorder qos_depth")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_recorder_") as d:
         tmp = Path(d)

@@ -89,7 +89,7 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     it = cols["iteration"]
-    ax.plot(it, cols["cost"], ".", ms=2, alpha=0.5, label="J_LA(n)")
+    ax.plot(it, cols["cost"], ".", ms=3, alpha=0.6, label="J_LA(n)")
     ax.plot(it, cols["j_min"], label="J_min")
     ax.plot(it, cols["j_mean"], label="J_mean")
     if len(it) and np.all(cols["cost"] > 0):

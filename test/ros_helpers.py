@@ -6,6 +6,10 @@ Every test gets its own isolated ROS graph:
   parallel processes — other pytest runs on the same machine included — never share a domain;
   ids stay within 1..101, the range Fast DDS supports;
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so nothing leaves the machine;
+- a Fast DDS default profile (``FASTDDS_DEFAULT_PROFILES_FILE``, unless one is set already)
+  that sends 30 initial participant announcements 0.1 s apart instead of 5: a process that
+  starts after another's few initial announcements is otherwise often found only at the
+  periodic announcement, ~3.3 s later (measured here: 0.45 s vs 0.5-3.3 s at random);
 - ``AMENT_PREFIX_PATH`` covering the virtualenv (PyPI wheels), see ``quad_mpc_ros.ros_env``.
 
 Typical use (the ``ros`` fixture gives a :class:`RosTestEnv`)::
@@ -45,7 +49,35 @@ import pytest
 
 DOMAIN_MIN, DOMAIN_MAX = 1, 101
 LOCK_DIR = Path(tempfile.gettempdir()) / "quad_mpc_ros_ros_domains"
+FASTDDS_PROFILE_ENV = "FASTDDS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="quad_mpc_ros_tests" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>30</count>
+            <period><nanosec>100000000</nanosec></period>
+          </initialAnnouncements>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
 _counter = itertools.count()
+
+
+def fastdds_profile() -> Path:
+    """Path of the test Fast DDS profile (written once, atomically, under the lock dir)."""
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    path = LOCK_DIR / "fastdds_test_profile.xml"
+    if not path.is_file() or path.read_text() != FASTDDS_PROFILE:
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(FASTDDS_PROFILE)
+        os.replace(tmp, path)
+    return path
 
 
 def ament_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -242,7 +274,7 @@ class RosTestEnv:
             RCUTILS_COLORIZED_OUTPUT="0",
         )
         self.env.pop("ROS_LOCALHOST_ONLY", None)
-        self.env.pop("ROS_STATIC_PEERS", None)
+        self.env.setdefault(FASTDDS_PROFILE_ENV, str(fastdds_profile()))
         self.processes: list[NodeProcess] = []
         self._context = None
         self._executor = None
@@ -263,8 +295,12 @@ class RosTestEnv:
 
         ``args``: plain arguments before ``--ros-args``; ``params``: ``-p name:=value`` each;
         ``params_file``: ``--params-file``; ``ros_args``: more ROS arguments (``-r a:=b``).
-        Stopped automatically at teardown.
+        Stopped automatically at teardown. The in-process context (a DDS participant) is
+        created first if it does not exist yet: a participant that appears after the node
+        has sent its initial announcements (~0.5 s) is only discovered at the next periodic
+        one (~3 s later with Fast DDS).
         """
+        self._ensure_context()
         argv = node_command(executable) + list(args)
         extra: list[str] = []
         for key, value in (params or {}).items():
@@ -296,6 +332,7 @@ class RosTestEnv:
         from rclpy.signals import SignalHandlerOptions
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.setdefault(FASTDDS_PROFILE_ENV, str(fastdds_profile()))
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self._context = rclpy.Context()
         rclpy.init(

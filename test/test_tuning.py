@@ -35,6 +35,8 @@ SUMMARY_KEYS = {
     "wall_time_s", "seed",
 }
 RESULT_FILES = (HISTORY_FILE, PROBABILITIES_FILE, LEARNED_FILE)
+# A faster learning rate keeps runs to convergence short (~60 iterations, each fsynced).
+CFG = FalaConfig(learning_rate=0.03)
 
 
 class Crash(Exception):
@@ -82,9 +84,9 @@ def comparable(out: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def reference_run(tmp_path_factory) -> Path:
-    """An uninterrupted synthetic run to convergence, seed 7."""
+    """An uninterrupted synthetic run to convergence, seed 7 (learning rate 0.03)."""
     out = tmp_path_factory.mktemp("reference")
-    run_tuning(out, SyntheticEvaluator(), seed=7, max_iterations=5000)
+    run_tuning(out, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG)
     return out
 
 
@@ -135,19 +137,19 @@ def test_run_writes_all_files_in_valid_formats(reference_run):
 
 
 def test_same_seed_reproduces_the_run_exactly(reference_run, tmp_path):
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG)
     assert comparable(tmp_path) == comparable(reference_run)
 
 
 def test_different_seed_gives_a_different_run(reference_run, tmp_path):
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=8, max_iterations=5000)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=8, max_iterations=5000, config=CFG)
     assert (tmp_path / HISTORY_FILE).read_bytes() != (reference_run / HISTORY_FILE).read_bytes()
 
 
 def test_cache_does_not_change_results(reference_run, tmp_path):
     cached, plain = CountingEvaluator(), CountingEvaluator()
-    run_tuning(tmp_path / "a", cached, seed=7, max_iterations=5000)
-    run_tuning(tmp_path / "b", plain, seed=7, max_iterations=5000, cache=False)
+    run_tuning(tmp_path / "a", cached, seed=7, max_iterations=5000, config=CFG)
+    run_tuning(tmp_path / "b", plain, seed=7, max_iterations=5000, config=CFG, cache=False)
     assert comparable(tmp_path / "a") == comparable(reference_run)
     assert comparable(tmp_path / "b") == comparable(reference_run)
     n = json.loads((reference_run / SUMMARY_FILE).read_text())["iterations"]
@@ -156,37 +158,43 @@ def test_cache_does_not_change_results(reference_run, tmp_path):
 
 
 # ---- resume ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("crash_at", [1, 2, 57, 150])
+@pytest.mark.parametrize("crash_at", [1, 2, 23, 50])
 def test_resume_after_a_crash_equals_uninterrupted(reference_run, tmp_path, crash_at):
     with pytest.raises(Crash):
-        run_tuning(tmp_path, CrashingEvaluator(crash_at), seed=7, max_iterations=5000, cache=False)
+        run_tuning(tmp_path, CrashingEvaluator(crash_at), seed=7, max_iterations=5000,
+                   config=CFG, cache=False)
     assert load_checkpoint(tmp_path)["iteration"] == crash_at - 1
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, resume=True)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+               resume=True)
     assert comparable(tmp_path) == comparable(reference_run)
 
 
 def test_resume_drops_rows_written_past_the_checkpoint(reference_run, tmp_path):
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=40)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=20, config=CFG)
     # an iteration in flight: a complete row and a partial row beyond the checkpoint
     with open(tmp_path / HISTORY_FILE, "a") as fh:
-        fh.write("41,1.0,0.0,0.0," + ",".join(["1"] * 16) + ",0.1,1.0,1.0,1.0\n42,3.5,0")
+        fh.write("21,1.0,0.0,0.0," + ",".join(["1"] * 16) + ",0.1,1.0,1.0,1.0\n22,3.5,0")
     with open(tmp_path / PROBABILITIES_FILE, "a") as fh:
-        fh.write("41,0.1,0.1")
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, resume=True)
+        fh.write("21,0.1,0.1")
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+               resume=True)
     assert comparable(tmp_path) == comparable(reference_run)
 
 
 def test_resume_extends_a_finished_run_and_is_idempotent(reference_run, tmp_path):
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=30)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=15, config=CFG)
     s = json.loads((tmp_path / SUMMARY_FILE).read_text())
-    assert s["iterations"] == 30 and not s["converged"]
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, resume=True)
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, resume=True)
+    assert s["iterations"] == 15 and not s["converged"]
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+               resume=True)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+               resume=True)
     assert comparable(tmp_path) == comparable(reference_run)
 
 
 def test_resume_without_checkpoint_starts_fresh(reference_run, tmp_path):
-    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, resume=True)
+    run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+               resume=True)
     assert comparable(tmp_path) == comparable(reference_run)
 
 
@@ -248,13 +256,13 @@ def _tune_cmd(out: Path, *extra: str) -> list[str]:
 
 
 def test_sigkill_at_a_random_moment_then_resume_equals_uninterrupted(tmp_path):
-    args = ("--seed", "5", "--max-iterations", "120")
+    args = ("--seed", "5", "--max-iterations", "500", "--learning-rate", "0.03")
     ref = tmp_path / "ref"
     subprocess.run(_tune_cmd(ref, *args), check=True, capture_output=True, timeout=120)
     rnd = random.Random()
     for attempt in range(2):
         out = tmp_path / f"killed{attempt}"
-        kill_after = rnd.randint(0, 100)
+        kill_after = rnd.randint(0, 50)
         proc = subprocess.Popen(
             _tune_cmd(out, *args, "--synthetic-delay", "0.005"),
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

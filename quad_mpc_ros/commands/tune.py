@@ -75,6 +75,12 @@ def register(subparsers) -> None:
         help="re-fly weight sets already evaluated (results are identical; slower)",
     )
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument(
+        "--scenarios", default=None, metavar="NAME",
+        help="evaluate each iteration on this suite of config/scenarios.yaml (cost = mean eq. 14 "
+        "cost over its scenarios, each with its own steps; --steps is then unused); default: "
+        "the paper's single scenario. Give it again with --resume",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     # Hidden, for tests and measurements of the loop itself: a cheap synthetic cost.
     p.add_argument("--evaluator", choices=("episode", "synthetic"), default=None,
@@ -178,7 +184,12 @@ def run(args: argparse.Namespace) -> int:
         convergence_threshold=s["convergence_threshold"],
         reinforcement=s["reinforcement"],
     )
-    if s["evaluator"] == "synthetic":
+    if getattr(args, "scenarios", None):
+        from ..core.scenarios import ScenarioBatchEvaluator, load_suite
+
+        evaluate = ScenarioBatchEvaluator(load_suite(args.scenarios))
+        metadata = {"evaluator": "scenarios", "scenarios": args.scenarios}
+    elif s["evaluator"] == "synthetic":
         evaluate = SyntheticEvaluator(delay=max(0.0, args.synthetic_delay))
         metadata = {"evaluator": "synthetic"}
     else:

@@ -101,17 +101,77 @@ def step(
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     h = dt / substeps
-    uu = tuple(u.tolist())
     fe = _force(f_ext)
-    s = x.tolist()
-    rng = range(N_STATE)
-    for _ in range(int(substeps)):
-        k1 = _deriv(s, uu, p, fe)
-        k2 = _deriv([s[i] + 0.5 * h * k1[i] for i in rng], uu, p, fe)
-        k3 = _deriv([s[i] + 0.5 * h * k2[i] for i in rng], uu, p, fe)
-        k4 = _deriv([s[i] + h * k3[i] for i in rng], uu, p, fe)
-        s = [s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in rng]
-    return np.array(s)
+    return np.array(_rk4(x.tolist(), tuple(u.tolist()), p, fe, h, int(substeps)))
+
+
+def _rk4(
+    s: list[float],
+    u: tuple[float, float, float, float],
+    p: QuadParams,
+    fe: tuple[float, float, float],
+    h: float,
+    substeps: int,
+) -> list[float]:
+    """``substeps`` classical RK4 steps of length ``h`` (s) on plain floats (state list (12,)).
+
+    The same arithmetic as :func:`_deriv` and the RK4 update, operation for operation (results
+    are bitwise equal), with the input-dependent terms hoisted out of the stages and no
+    per-stage list building: the plant step is dominated by interpreter overhead.
+    """
+    x, y, z, phi, theta, psi, xd, yd, zd, phid, thetad, psid = s
+    u1, u2, u3, u4 = u
+    m, g, ix, iy, iz = p.m, p.g, p.ix, p.iy, p.iz
+    a = u1 / m
+    kdx, kdy, kdz = p.kd
+    cx, cy, cz = kdx / m, kdy / m, kdz / m
+    fx, fy, fz = fe[0] / m, fe[1] / m, fe[2] / m
+    c_phi, c_theta, c_psi = iy - iz, iz - ix, ix - iy
+    b_phi, b_theta, b_psi = u2 * p.l / ix, u3 * p.l / iy, u4 / iz
+    cos, sin = math.cos, math.sin
+    hh, h6 = 0.5 * h, h / 6.0
+
+    def acc(ph, th, ps, vx, vy, vz, wp, wt, ws):  # eqs. 4-5: (xdd, ydd, zdd, phidd, ...)
+        cphi, sphi = cos(ph), sin(ph)
+        cth, sth = cos(th), sin(th)
+        cpsi, spsi = cos(ps), sin(ps)
+        return (
+            a * (cpsi * sth * cphi + spsi * sphi) - cx * vx + fx,
+            a * (spsi * sth * cphi - cpsi * sphi) - cy * vy + fy,
+            a * (cth * cphi) - g - cz * vz + fz,
+            c_phi * wt * ws / ix + b_phi,
+            c_theta * wp * ws / iy + b_theta,
+            c_psi * wp * wt / iz + b_psi,
+        )
+
+    for _ in range(substeps):
+        # k1 (velocities are the derivative of positions / angles)
+        a1 = acc(phi, theta, psi, xd, yd, zd, phid, thetad, psid)
+        # k2 at s + h/2 k1
+        v2 = (xd + hh * a1[0], yd + hh * a1[1], zd + hh * a1[2],
+              phid + hh * a1[3], thetad + hh * a1[4], psid + hh * a1[5])
+        a2 = acc(phi + hh * phid, theta + hh * thetad, psi + hh * psid, *v2)
+        # k3 at s + h/2 k2
+        v3 = (xd + hh * a2[0], yd + hh * a2[1], zd + hh * a2[2],
+              phid + hh * a2[3], thetad + hh * a2[4], psid + hh * a2[5])
+        a3 = acc(phi + hh * v2[3], theta + hh * v2[4], psi + hh * v2[5], *v3)
+        # k4 at s + h k3
+        v4 = (xd + h * a3[0], yd + h * a3[1], zd + h * a3[2],
+              phid + h * a3[3], thetad + h * a3[4], psid + h * a3[5])
+        a4 = acc(phi + h * v3[3], theta + h * v3[4], psi + h * v3[5], *v4)
+        x = x + h6 * (xd + 2.0 * v2[0] + 2.0 * v3[0] + v4[0])
+        y = y + h6 * (yd + 2.0 * v2[1] + 2.0 * v3[1] + v4[1])
+        z = z + h6 * (zd + 2.0 * v2[2] + 2.0 * v3[2] + v4[2])
+        phi = phi + h6 * (phid + 2.0 * v2[3] + 2.0 * v3[3] + v4[3])
+        theta = theta + h6 * (thetad + 2.0 * v2[4] + 2.0 * v3[4] + v4[4])
+        psi = psi + h6 * (psid + 2.0 * v2[5] + 2.0 * v3[5] + v4[5])
+        xd = xd + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
+        yd = yd + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+        zd = zd + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
+        phid = phid + h6 * (a1[3] + 2.0 * a2[3] + 2.0 * a3[3] + a4[3])
+        thetad = thetad + h6 * (a1[4] + 2.0 * a2[4] + 2.0 * a3[4] + a4[4])
+        psid = psid + h6 * (a1[5] + 2.0 * a2[5] + 2.0 * a3[5] + a4[5])
+    return [x, y, z, phi, theta, psi, xd, yd, zd, phid, thetad, psid]
 
 
 def mixing_matrix(km: float = QuadParams().km) -> np.ndarray:

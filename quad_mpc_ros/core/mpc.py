@@ -121,6 +121,9 @@ class _Problem:
     csx: np.ndarray  # (6N, 12) bounded-state rows of sx
     bound: np.ndarray  # (6N,) state bounds
     quantity: np.ndarray  # (6N,) index into BOUNDED_IDX of each bounded-state row
+    cf_check: np.ndarray  # (4N + N + 6N, 12) [M; U1 rows; bounded-state rows] at G = M dX0
+    cf_plan: np.ndarray  # (4N + 12N, 12) [dU_{0..N-1}; dX_{1..N}] at G = M dX0
+    cf_cost: np.ndarray  # (12, 12) plan cost J at G = M dX0: J = dX0' C dX0
     hard: object | None = None  # QP back-end, hard state bounds (set up lazily)
     soft: object | None = None  # QP back-end with slacks (set up lazily, rarely needed)
 
@@ -179,44 +182,58 @@ class MPC:
         a, b = hover_model(self.params, self.dt, self.options.discretization, yaw)
         k, p = stabilizing_gain(a, b, q, r, self.options.dare_epsilon)
         phi = a - b @ k  # closed-loop matrix
-        # eq. 9 / 11 expanded: dX_k = Phi^k dX0 + sum_{j<k} Phi^{k-1-j} B g_j
-        phi_pow = [np.eye(nx)]
-        for _ in range(n):
-            phi_pow.append(phi @ phi_pow[-1])
-        phi_b = [pw @ b for pw in phi_pow[:n]]
-        sx = np.vstack(phi_pow[1:])
+        # eq. 9 / 11 expanded: dX_k = Phi^k dX0 + sum_{j<k} Phi^{k-1-j} B g_j. Every block of
+        # the prediction matrices is one of N small products, so they are filled blockwise
+        # (block Toeplitz, lower triangular) rather than by dense products of the stacked maps.
+        phi_pow = np.empty((n + 1, nx, nx))  # Phi^0 .. Phi^N
+        phi_pow[0] = np.eye(nx)
+        for i in range(n):
+            phi_pow[i + 1] = phi @ phi_pow[i]
+        phi_b = (phi_pow[:n] @ b).reshape(n * nx, nu)  # Phi^i B stacked, i = 0..N-1
+        sx = phi_pow[1:].reshape(n * nx, nx).copy()
         sg = np.zeros((nx * n, nu * n))
-        for row in range(n):  # predicted state index row+1
-            for j in range(row + 1):
-                sg[row * nx:(row + 1) * nx, j * nu:(j + 1) * nu] = phi_b[row - j]
+        for j in range(n):  # column block j: Phi^{i-j} B in rows i >= j (state index i+1)
+            sg[j * nx:, j * nu:(j + 1) * nu] = phi_b[:(n - j) * nx]
         # dU_0 = -K dX0 + g_0; dU_k = -K dX_k + g_k
-        ux = np.vstack([-k] + [-k @ phi_pow[i] for i in range(1, n)])
+        ux = -(k @ phi_pow[:n]).reshape(n * nu, nx)
+        k_phi_b = (k @ phi_b.reshape(n, nx, nu)[: n - 1]).reshape((n - 1) * nu, nu)
         ug = np.eye(nu * n)
-        for i in range(1, n):
-            ug[i * nu:(i + 1) * nu, :] -= k @ sg[(i - 1) * nx:i * nx, :]
-        qm, rm = np.diag(q), np.diag(r)
-        qbar = scipy.linalg.block_diag(*([qm] * (n - 1) + [qm + p]))  # eq. 8 incl. terminal
-        rbar = scipy.linalg.block_diag(*([rm] * n))
-        sgq, ugr = sg.T @ qbar, ug.T @ rbar
-        h = 2.0 * (sgq @ sg + ugr @ ug)
+        for j in range(n - 1):  # rows i > j: -K Phi^{i-1-j} B
+            ug[(j + 1) * nu:, j * nu:(j + 1) * nu] = -k_phi_b[:(n - 1 - j) * nu]
+        # eq. 8 incl. terminal: Qbar = blockdiag(Q, ..., Q, Q + P), Rbar = blockdiag(R, ..., R),
+        # applied as row scalings (plus P on the last block) instead of dense 12N x 12N products.
+        q_rows, r_rows = np.tile(q, n)[:, None], np.tile(r, n)[:, None]
+        qsg, qsx = q_rows * sg, q_rows * sx  # Qbar Sg, Qbar Sx
+        qsg[-nx:] += p @ sg[-nx:]
+        qsx[-nx:] += p @ sx[-nx:]
+        rug, rux = r_rows * ug, r_rows * ux  # Rbar Ug, Rbar Ux
+        h = 2.0 * (sg.T @ qsg + ug.T @ rug)
         h = 0.5 * (h + h.T)
-        f = 2.0 * (sgq @ sx + ugr @ ux)
-        w = sx.T @ qbar @ sx + ux.T @ rbar @ ux
+        f = 2.0 * (sg.T @ qsx + ug.T @ rux)
+        w = sx.T @ qsx + ux.T @ rux
         chol = scipy.linalg.cho_factor(h)
         m_unc = -scipy.linalg.cho_solve(chol, f)
         lim = self.params.limits
-        rows = [(i * nx + j, lim.angle_max if j in ANGLE_IDX else lim.rate_max)
-                for i in range(n) for j in BOUNDED_IDX]
+        rows = np.array([i * nx + j for i in range(n) for j in BOUNDED_IDX])
         # A predicted quantity the perturbations cannot influence (the angles at k = 1 depend
         # only on the current state, since B drives the rates) cannot be constrained: such rows
         # are dropped instead of making the QP infeasible whenever the current rates are high.
-        rows = [(i, b_) for i, b_ in rows if np.any(sg[i] != 0.0)]
-        sel = np.array([i for i, _ in rows])
-        bound = np.array([b_ for _, b_ in rows])
+        sel = rows[np.any(sg[rows] != 0.0, axis=1)]
+        is_angle = np.isin(sel % nx, ANGLE_IDX)
+        bound = np.where(is_angle, lim.angle_max, lim.rate_max)
+        cu = np.ascontiguousarray(ug[0::nu, :])
+        cux = np.ascontiguousarray(ux[0::nu, :])
+        cs, csx = sg[sel, :], sx[sel, :]
+        # Closed form (fast path): with G = M dX0 every quantity of the step is linear in dX0,
+        # so the maps are composed once here and a step costs two small products.
+        cf_check = np.vstack([m_unc, cu @ m_unc + cux, cs @ m_unc + csx])
+        cf_plan = np.vstack([ux + ug @ m_unc, sx + sg @ m_unc])
+        cf_cost = 0.5 * (m_unc.T @ (h @ m_unc)) + f.T @ m_unc + w  # J(M dX0) = dX0' C dX0
         prob = _Problem(
             k=k, p=p, sx=sx, sg=sg, ux=ux, ug=ug, h=h, f=f, w=w, m_unc=m_unc,
-            cu=ug[0::nu, :], cux=ux[0::nu, :], cs=sg[sel, :], csx=sx[sel, :], bound=bound,
-            quantity=np.array([BOUNDED_IDX.index(i % nx) for i, _ in rows]),
+            cu=cu, cux=cux, cs=cs, csx=csx, bound=bound,
+            quantity=np.array([BOUNDED_IDX.index(i % nx) for i in sel]),
+            cf_check=cf_check, cf_plan=cf_plan, cf_cost=0.5 * (cf_cost + cf_cost.T),
         )
         return prob  # QP back-ends are set up lazily: most steps need only the closed form
 
@@ -291,17 +308,30 @@ class MPC:
             self._prev_g = None
         prob = self._prob
         dx0 = self.error_state(x, target)
-        g, status, method, iters = None, "closed_form", "closed_form", 0
         if self.options.fast_path:
-            g_unc = prob.m_unc @ dx0
-            if self._feasible(prob, dx0, g_unc):
-                g = g_unc
-        if g is None:
-            g, status, iters = self._solve_qp(prob, dx0)
-            method = "qp"
+            closed = prob.cf_check @ dx0  # [G_unc; U1 - Ue1; bounded states] at G = M dX0
+            if self._closed_form_feasible(prob, closed):
+                ng = 4 * self.horizon
+                plan = prob.cf_plan @ dx0  # [dU; dX_1..N] (eqs. 9-11)
+                cost = float(dx0 @ prob.cf_cost @ dx0)
+                return self._make_solution(
+                    dx0, target, closed[:ng], "closed_form", "closed_form", 0, t0,
+                    plan=plan, cost=cost,
+                )
+        g, status, iters = self._solve_qp(prob, dx0)
         if g is None or not np.all(np.isfinite(g)):
             return self._fallback(dx0, target, status, iters, t0)
-        return self._make_solution(dx0, target, g, status, method, iters, t0)
+        return self._make_solution(dx0, target, g, status, "qp", iters, t0)
+
+    def _closed_form_feasible(self, prob: _Problem, closed: np.ndarray) -> bool:
+        """Whether the unconstrained optimum meets every bound, from ``closed`` = cf_check dX0
+        (the same test as :meth:`_feasible`, on the precomposed maps)."""
+        ng, n = 4 * self.horizon, self.horizon
+        lim = self.params.limits
+        u1 = self.ue[0] + closed[ng:ng + n]
+        if u1.min() < lim.u1_min or u1.max() > lim.u1_max:
+            return False
+        return bool((np.abs(closed[ng + n:]) <= prob.bound).all())
 
     def _feasible(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray) -> bool:
         """True when perturbations G (4N,) satisfy every input and state bound exactly."""
@@ -350,18 +380,24 @@ class MPC:
 
     def _make_solution(
         self, dx0: np.ndarray, target: np.ndarray, g: np.ndarray, status: str, method: str,
-        iters: int, t0: float,
+        iters: int, t0: float, plan: np.ndarray | None = None, cost: float | None = None,
     ) -> MpcSolution:
+        """Solution for perturbations g (4N,); ``plan`` ((4N + 12N,) [dU; dX_1..N]) and ``cost``
+        may be given when already known (closed form), else they are computed from g."""
         prob = self._prob
         lim = self.params.limits
-        du = prob.ux @ dx0 + prob.ug @ g
+        n4 = 4 * self.horizon
+        du = prob.ux @ dx0 + prob.ug @ g if plan is None else plan[:n4]
         u = self.ue + du[:4]
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
         if not np.all(np.isfinite(u)):
             return self._fallback(dx0, target, "non-finite input", iters, t0)
         self._prev_g = g
-        dx_pred = (prob.sx @ dx0 + prob.sg @ g).reshape(self.horizon, 12)
-        cost = float(0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0)
+        if plan is None:
+            dx_pred = (prob.sx @ dx0 + prob.sg @ g).reshape(self.horizon, 12)
+            cost = float(0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0)
+        else:
+            dx_pred = plan[n4:].reshape(self.horizon, 12)
         return MpcSolution(
             u=u,
             g=g.reshape(self.horizon, 4).copy(),

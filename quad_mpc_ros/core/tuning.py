@@ -39,7 +39,6 @@ import csv
 import json
 import math
 import os
-import tempfile
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ import numpy as np
 from .fala import AUTOMATON_NAMES, FALA, FalaConfig, FalaStep
 from .params import QuadParams
 from .weights import PAPER_LEARNED, WeightSet, save_weights
+from .atomic import atomic_write_text  # noqa: F401  (also used by the commands)
 
 HISTORY_FILE = "history.csv"
 PROBABILITIES_FILE = "probabilities.csv"
@@ -132,41 +132,6 @@ class SyntheticEvaluator:
 
 
 # ---- files ---------------------------------------------------------------------------------
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically: temp file in the same dir, fsync, os.replace."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; use the usual file mode
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
     """The checkpoint in ``out_dir`` as a dict, or None if there is none."""
     path = Path(out_dir) / CHECKPOINT_FILE

@@ -11,13 +11,14 @@ Files use the ROS 2 parameter-file layout read by the ``mpc_guidance`` node::
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+
+from .atomic import atomic_write_text
 
 N_Q = 12
 N_R = 4
@@ -105,16 +106,7 @@ def save_weights(ws: WeightSet, path: str | os.PathLike, node_name: str = NODE_N
     text = f"# weight set: {ws.name}\n" + yaml.safe_dump(
         to_parameter_dict(ws, node_name), default_flow_style=None, sort_keys=False
     )
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
     return path
 
 

@@ -18,7 +18,7 @@ SIGINT / SIGTERM close the file cleanly (summary, statistics); after SIGKILL,
 Parameters (all read once at start):
   output (string, ``runs/<YYYYmmdd-HHMMSS>.mcap``), topics (string[], all), exclude (string[]):
   exact names or ``fnmatch`` patterns (``/fala/*``), relative names resolved in the node's
-  namespace; include_hidden (bool, false), discovery_period (s, 0.5), qos_depth (int, 100),
+  namespace; include_hidden (bool, false), discovery_period (s, 0.5), qos_depth (int, 1000; the burst a subscription buffers),
   chunk_size (bytes, 1048576), chunk_interval (s, 1.0), compression (zstd|lz4|none),
   fsync (bool, false), status_period (s, 10.0; 0 = off).
 """
@@ -80,6 +80,12 @@ class RecorderNode(Node):
         self._qos_depth = int(p["qos_depth"])
         if self._qos_depth <= 0:
             raise ValueError(f"qos_depth: must be > 0, got {self._qos_depth}")
+        if int(p["chunk_size"]) <= 0:
+            raise ValueError(f"chunk_size: must be > 0 bytes, got {p['chunk_size']}")
+        if not float(p["chunk_interval"]) > 0.0:
+            raise ValueError(f"chunk_interval: must be > 0 s, got {p['chunk_interval']}")
+        if p["compression"] not in ("zstd", "lz4", "none"):
+            raise ValueError(f"compression: must be zstd, lz4 or none, got {p['compression']!r}")
         options = WriterOptions(
             chunk_size=int(p["chunk_size"]),
             chunk_interval_s=float(p["chunk_interval"]),
@@ -117,7 +123,7 @@ class RecorderNode(Node):
             "exclude": Parameter.Type.STRING_ARRAY,
             "include_hidden": False,
             "discovery_period": 0.5,
-            "qos_depth": 100,
+            "qos_depth": 1000,
             "chunk_size": 1024 * 1024,
             "chunk_interval": 1.0,
             "compression": "zstd",
@@ -215,7 +221,7 @@ class RecorderNode(Node):
         )
 
     # -- recording ----------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes, info: dict | None = None) -> None:
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         """Write one message, then drain what else is queued on the subscription.
 
         Draining (``take_message`` on the subscription handle, the call rclpy's executor and

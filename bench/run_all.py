@@ -1,0 +1,183 @@
+"""``make bench``: run every benchmark, write ``results.json`` and ``RESULTS.md``, print the table.
+
+Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,tuning,ros]``
+(default DIR: this folder). ``--quick`` is a fast smoke run (few states and repetitions, a short
+tuning run, 50 ROS steps): its numbers are not meant to be quoted.
+
+BLAS threads: unless ``OPENBLAS_NUM_THREADS`` is already set, it is set to 1 before numpy is
+imported. The matrices here are small (at most 360 x 120): with a threaded BLAS on a shared
+machine the worker threads mostly wait for a core, which costs far more than they save (the
+episode benchmark measures both settings side by side, see ``blas_threads``).
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy (see module doc)
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from _common import machine_info  # noqa: E402
+
+BENCHES = ("mpc", "episode", "tuning", "ros")
+
+#: (label, target text, predicate on the value or None)
+TARGETS = {
+    "mpc_p99": ("<= 500 us", lambda v: v <= 500.0),
+    "cvxpy_ratio": (">= 20x", lambda v: v >= 20.0),
+    "overhead": ("<= 1.5x", lambda v: v <= 1.5),
+    "episode": ("<= 30 ms", lambda v: v <= 30.0),
+    "fala": ("<= 60 s", lambda v: v <= 60.0),
+    "rtf": (">= 50x", lambda v: v >= 50.0),
+    "latency": ("<= 3 ms", lambda v: v <= 3.0),
+}
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
+    """(metric, value, target, met) rows of the summary table."""
+    rows: list[tuple[str, str, str, str]] = []
+
+    def add(metric: str, value, unit: str, target: str | None = None, fmt: str = "{:.1f}"):
+        if value is None:
+            rows.append((metric, "n/a", TARGETS[target][0] if target else "", ""))
+            return
+        met = ""
+        if target:
+            met = "yes" if TARGETS[target][1](value) else "NO"
+        rows.append((metric, fmt.format(value) + unit, TARGETS[target][0] if target else "", met))
+
+    mpc = results.get("mpc") or {}
+    for scen, s in (mpc.get("scenarios") or {}).items():
+        tag = f"{scen} ({s['closed_form_steps']} closed form, {s['qp_steps']} QP of {s['states']})"
+        a = s["all_steps"]
+        add(f"MPC.solve p50, {tag}", _get(a, "mpc_solve", "p50_us"), " us")
+        add(f"MPC.solve p99, {tag}", _get(a, "mpc_solve", "p99_us"), " us", "mpc_p99")
+        add(f"MPC.solve (daqp) p99, {scen}", _get(a, "mpc_solve_daqp", "p99_us"), " us", "mpc_p99")
+        for k in ("cvxpy_osqp", "osqp", "daqp", "proxqp", "clarabel"):
+            if k in a:
+                ok = s["inputs_agree"].get(k)
+                add(f"{k} p50 / p99 (inputs agree: {ok}), {scen}", a[k]["p50_us"], " us", None)
+                rows[-1] = (rows[-1][0], f"{a[k]['p50_us']:.1f} / {a[k]['p99_us']:.1f} us", "", "")
+        add(f"mean CVXPY / mean MPC.solve, {scen}", s["ratios"]["cvxpy_over_mpc_mean"], "x",
+            "cvxpy_ratio")
+        ov = s["ratios"].get("mpc_overhead_over_bare_osqp_qp_steps")
+        if ov is not None:
+            add(f"MPC.solve / bare OSQP on QP steps, {scen}", ov, "x", "overhead", "{:.2f}")
+        ov = s["ratios"].get("mpc_daqp_overhead_over_bare_daqp_qp_steps")
+        if ov is not None:
+            add(f"MPC.solve(daqp) / bare DAQP on QP steps, {scen}", ov, "x", "overhead", "{:.2f}")
+    ep = results.get("episode") or {}
+    if ep:
+        add("plant step (RK4, 4 sub-steps) p50", _get(ep, "plant_step", "p50_us"), " us")
+        add("MPC set-up per weight set p50", _get(ep, "mpc_build", "p50_us"), " us", None, "{:.0f}")
+        for scen, e in (ep.get("episodes") or {}).items():
+            v = _get(e, "time", "p50_us")
+            add(f"episode 150 steps p50, {scen} ({e['qp_steps']} QP steps)",
+                None if v is None else v / 1e3, " ms", "episode", "{:.2f}")
+            sp = e["split_fraction"]
+            rows.append((f"  split {scen}: QP / plant / closed form / other MPC / build / rest",
+                         " / ".join(f"{100 * sp[k]:.0f}%" for k in
+                                    ("qp", "plant", "closed_form", "mpc_solve_other", "mpc_build",
+                                     "rest")), "", ""))
+        b = ep.get("blas_threads") or {}
+        if b:
+            add("episode, default BLAS threads / 1 thread", b["episode_default_over_1thread"], "x",
+                None, "{:.2f}")
+            add("MPC set-up, default BLAS threads / 1 thread", b["build_default_over_1thread"], "x",
+                None, "{:.2f}")
+    tu = results.get("tuning") or {}
+    if tu.get("available"):
+        label = "FALA run to convergence" if tu["converged"] else (
+            "FALA run (NOT converged: " + ("budget" if tu["stopped_at_budget"] else "max iters") + ")")
+        add(f"{label}, seed {tu['seed']}, {tu['iterations']} iterations, "
+            f"{tu['episodes_flown']} episodes flown", tu["wall_time_s"], " s",
+            "fala" if tu["converged"] else None)
+    elif tu:
+        rows.append(("FALA run", "n/a: " + tu.get("reason", ""), TARGETS["fala"][0], ""))
+    ros = results.get("ros") or {}
+    if ros.get("available"):
+        add(f"ROS lockstep real-time factor ({ros['steps']} steps)", ros["real_time_factor"], "x", "rtf")
+        add("ROS odom -> command latency p50", ros["latency_ms"]["p50"], " ms", None, "{:.2f}")
+        add("ROS odom -> command latency p99", ros["latency_ms"]["p99"], " ms", "latency", "{:.2f}")
+    elif ros:
+        rows.append(("ROS lockstep", "not measurable: " + ros.get("reason", ""), "", ""))
+    return rows
+
+
+def markdown(results: dict) -> str:
+    """RESULTS.md text: machine, date, then the table."""
+    m = results["machine"]
+    v = ", ".join(f"{k} {x}" for k, x in m["versions"].items() if x)
+    lines = [
+        "# Benchmark results" + (" (QUICK smoke run: do not quote)" if results["quick"] else ""),
+        "",
+        f"- date (UTC): {m['date_utc']}; total bench time {results['wall_time_s']:.0f} s",
+        f"- machine: {m['nproc']} CPUs, {m['cpu_model']}, load average at start "
+        f"{m['loadavg_at_start']}; {m['platform']}",
+        f"- Python {m['python']}; {v}; OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}",
+        "- shared, noisy machine: compare figures within this table (same run), not across runs.",
+        "",
+        "| metric | value | target | met |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in table_rows(results)]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fast smoke run")
+    ap.add_argument("--out", default=str(HERE), help="output folder (results.json, RESULTS.md)")
+    ap.add_argument("--only", default=",".join(BENCHES), help=f"subset of {','.join(BENCHES)}")
+    ap.add_argument("--tuning-budget", type=float, default=600.0,
+                    help="wall-time budget of the FALA run (s)")
+    args = ap.parse_args(argv)
+    only = [b.strip() for b in args.only.split(",") if b.strip()]
+    bad = [b for b in only if b not in BENCHES]
+    if bad:
+        ap.error(f"--only: unknown benchmark(s) {bad}; choose from {BENCHES}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results: dict = {"machine": machine_info(), "quick": bool(args.quick)}
+    for name in only:
+        print(f"[bench] {name} ...", file=sys.stderr, flush=True)
+        t = time.perf_counter()
+        if name == "mpc":
+            import bench_mpc
+            results["mpc"] = bench_mpc.run(args.quick)
+        elif name == "episode":
+            import bench_episode
+            results["episode"] = bench_episode.run(args.quick)
+        elif name == "tuning":
+            import bench_tuning
+            results["tuning"] = bench_tuning.run(args.quick, budget_s=args.tuning_budget)
+        elif name == "ros":
+            import bench_ros
+            results["ros"] = bench_ros.run(args.quick)
+        print(f"[bench] {name} done in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+    results["wall_time_s"] = time.perf_counter() - t0
+    (out / "results.json").write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
+    md = markdown(results)
+    (out / "RESULTS.md").write_text(md, encoding="utf-8")
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""``quad-mpc robustness``: how weight sets hold up over a scenario suite (held-out by default).
+
+Example::
+
+    quad-mpc robustness --weights trial-and-error paper-learned runs/tune/learned_weights.yaml \\
+        --scenarios held-out --out runs/robustness
+
+Weights are names (``paper-learned``, ``trial-and-error``) or ROS parameter YAML files. For each
+weight set and scenario (:mod:`quad_mpc_ros.core.robustness`): eq. 14 cost, success (reaches and
+holds within --radius m of the target for the last --hold-time s), max angle, operating-limit
+violations on the true plant, solver fallbacks. Writes in ``--out``: ``robustness.md`` and
+``robustness.json`` (summary per weight set + every episode), ``episodes.csv`` and
+``robustness.png`` (box plots of cost and max angle per weight set).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    """Add the ``robustness`` subcommand."""
+    p = subparsers.add_parser(
+        "robustness", help="evaluate weight sets over a scenario suite (table + box plots)",
+        description="Fly every scenario of a suite with each weight set and compare.",
+    )
+    p.add_argument("--weights", nargs="+", required=True,
+                   help="weight sets: names (paper-learned, trial-and-error) or YAML files")
+    p.add_argument("--scenarios", default="held-out",
+                   help="suite of config/scenarios.yaml (default held-out)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--radius", type=float, default=0.2, help="success radius in m (0.2)")
+    p.add_argument("--hold-time", type=float, default=2.0,
+                   help="success: within --radius for the last this many seconds (2)")
+    p.add_argument("--limit", type=int, default=None, help="use only the first N scenarios")
+    p.add_argument("--no-plots", action="store_true", help="do not write robustness.png")
+    p.set_defaults(func=run)
+
+
+def plot_boxes(per_weights: dict, path: Path) -> None:
+    """Box plots per weight set: eq. 14 cost (log scale) and max angle (deg)."""
+    import math
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(per_weights)
+    fig, axes = plt.subplots(1, 2, figsize=(max(7, 2.2 * len(names) + 3), 4.5))
+    costs = [[m.cost for m in per_weights[n]] for n in names]
+    angles = [[math.degrees(m.max_angle) for m in per_weights[n] if math.isfinite(m.max_angle)]
+              for n in names]
+    axes[0].boxplot(costs, tick_labels=names)
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("cost (eq. 14)")
+    axes[1].boxplot(angles, tick_labels=names)
+    axes[1].set_ylabel("max |phi|, |theta| (deg)")
+    for ax in axes:
+        ax.tick_params(axis="x", rotation=20)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the robustness evaluation; prints the markdown table."""
+    from ..core.robustness import evaluate_weights, markdown_table, summarise_metrics
+    from ..core.scenarios import load_suite
+    from ..core.tuning import atomic_write_text
+    from ..core.weights import WeightSet, resolve_weights
+
+    if args.radius <= 0:
+        raise ValueError(f"--radius must be > 0, got {args.radius}")
+    if args.hold_time < 0:
+        raise ValueError(f"--hold-time must be >= 0, got {args.hold_time}")
+    scenarios = load_suite(args.scenarios)
+    if args.limit is not None:
+        if args.limit < 1:
+            raise ValueError(f"--limit must be >= 1, got {args.limit}")
+        scenarios = scenarios[: args.limit]
+    sets = []
+    for spec in args.weights:
+        ws = resolve_weights(spec)
+        name = ws.name
+        if Path(spec).is_file():  # file stems like learned_weights are ambiguous: use the path
+            name = spec
+        sets.append(WeightSet(name, ws.q, ws.r))
+    if len({w.name for w in sets}) != len(sets):
+        raise ValueError("--weights: each weight set must be given once")
+    per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius,
+                                     hold_time=args.hold_time) for ws in sets}
+    summaries = [summarise_metrics(rows) for rows in per.values()]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    header = (f"Robustness over suite {args.scenarios!r} ({len(scenarios)} scenarios); success "
+              f"= within {args.radius} m for the last {args.hold_time} s.\n\n")
+    table = markdown_table(summaries)
+    atomic_write_text(out / "robustness.md", header + table)
+    doc = {"scenarios": args.scenarios, "n_scenarios": len(scenarios), "radius": args.radius,
+           "hold_time": args.hold_time,
+           "weights": {ws.name: {"q": ws.q.tolist(), "r": ws.r.tolist()} for ws in sets},
+           "summary": summaries,
+           "episodes": [m.to_dict() for rows in per.values() for m in rows]}
+    atomic_write_text(out / "robustness.json", json.dumps(doc, indent=1) + "\n")
+    buf = io.StringIO()
+    rows = [m.to_dict() for r in per.values() for m in r]
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(out / "episodes.csv", buf.getvalue())
+    if not args.no_plots:
+        plot_boxes(per, out / "robustness.png")
+    print(header + table, end="")
+    return 0

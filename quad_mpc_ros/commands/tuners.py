@@ -1,0 +1,147 @@
+"""``quad-mpc tuners``: compare weight tuners at equal episode budgets (FALA, random, CMA-ES, TPE).
+
+Example::
+
+    quad-mpc tuners --budget 200 --seeds 3 --out runs/tuners
+    quad-mpc tuners --budget 100 --seeds 2 --scenarios train-small --out runs/tuners-train
+
+Each tuner (:mod:`quad_mpc_ros.core.tuners`) gets the same evaluator, budget B (evaluations of a
+weight set) and seeds 0..S-1. Default evaluator: the paper's single scenario (eq. 14 cost);
+``--scenarios NAME``: the mean eq. 14 cost over that suite of ``config/scenarios.yaml``.
+Writes in ``--out``: ``tuners.md`` and ``tuners.json`` (best cost after B/10, B/2, B, mean ± sd
+over seeds, wall time; JSON also holds every run's trace and best weights), ``traces.csv``
+and ``tuners.png`` (best cost so far vs evaluations, mean over seeds with min-max band).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    """Add the ``tuners`` subcommand."""
+    p = subparsers.add_parser(
+        "tuners", help="compare FALA, random search, CMA-ES (and TPE) at equal budgets",
+        description="Run each tuner with the same evaluation budget and seeds; table + plot.",
+    )
+    p.add_argument("--budget", type=int, default=200, help="evaluations per run (default 200)")
+    p.add_argument("--seeds", type=int, default=3, help="number of seeds 0..S-1 (default 3)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--scenarios", default=None,
+                   help="suite of config/scenarios.yaml to average the cost over "
+                   "(default: the paper's single scenario)")
+    p.add_argument("--tuners", nargs="+", default=None,
+                   help="tuners to run (default: all available of fala random cmaes tpe)")
+    p.add_argument("--steps", type=int, default=150,
+                   help="episode length Nt for the paper scenario (default 150)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="run (tuner, seed) jobs in K processes (default 1)")
+    p.add_argument("--no-plots", action="store_true", help="do not write tuners.png")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+
+def make_evaluator(scenarios: str | None, steps: int):
+    """The evaluator: a ScenarioBatchEvaluator on the suite, or on the paper scenario."""
+    from ..core.scenarios import ScenarioBatchEvaluator, load_suite, paper_scenario
+
+    if scenarios is None:
+        return ScenarioBatchEvaluator([paper_scenario(steps)])
+    return ScenarioBatchEvaluator(load_suite(scenarios))
+
+
+def _job(name: str, scenarios: str | None, steps: int, budget: int, seed: int):
+    from ..core.tuners import run_tuner
+
+    return run_tuner(name, make_evaluator(scenarios, steps), budget, seed)
+
+
+def _result_dict(r) -> dict:
+    return {"tuner": r.name, "seed": r.seed, "budget": r.budget, "best_cost": r.best_cost,
+            "best_q": r.best_q.tolist(), "best_r": r.best_r.tolist(),
+            "wall_time_s": r.wall_time_s, "costs": r.costs.tolist(), "extra": r.extra}
+
+
+def plot_traces(results, path: Path) -> None:
+    """Best cost so far vs evaluations: mean over seeds (line) and min-max band, per tuner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name in dict.fromkeys(r.name for r in results):
+        tr = np.array([r.best_trace for r in results if r.name == name])
+        x = np.arange(1, tr.shape[1] + 1)
+        ax.plot(x, tr.mean(axis=0), label=f"{name} (n={len(tr)})")
+        ax.fill_between(x, tr.min(axis=0), tr.max(axis=0), alpha=0.2)
+    ax.set_xlabel("evaluations (weight sets flown)")
+    ax.set_ylabel("best cost so far (eq. 14)")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the comparison; prints the markdown table."""
+    import sys
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..core.tuners import TUNERS, available_tuners, markdown_table, summarise
+    from ..core.tuning import atomic_write_text
+
+    if args.budget < 1:
+        raise ValueError(f"--budget must be >= 1, got {args.budget}")
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    avail = available_tuners()
+    names = args.tuners or avail
+    for n in names:
+        if n not in TUNERS:
+            raise ValueError(f"--tuners: unknown tuner {n!r}; known: {sorted(TUNERS)}")
+        if n not in avail:
+            raise ValueError(f"--tuners: {n!r} needs a package that is not installed")
+    make_evaluator(args.scenarios, args.steps)  # fail early on a bad suite name
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(n, args.scenarios, args.steps, args.budget, s) for n in names
+            for s in range(args.seeds)]
+    results = []
+    if args.workers == 1:
+        for job in jobs:
+            results.append(_job(*job))
+            if not args.quiet:
+                r = results[-1]
+                print(f"tuners: {r.name} seed {r.seed}: best {r.best_cost:.4g} "
+                      f"({r.wall_time_s:.0f} s)", file=sys.stderr, flush=True)
+    else:
+        with ProcessPoolExecutor(args.workers) as ex:
+            results = list(ex.map(_job, *zip(*jobs)))
+    rows = summarise(results)
+    table = markdown_table(rows)
+    setting = ("paper scenario" if args.scenarios is None else f"suite {args.scenarios!r}")
+    header = (f"Best cost found (eq. 14, {setting}) after B/10, B/2, B evaluations, "
+              f"mean ± sd over {args.seeds} seed(s); B = {args.budget}.\n\n")
+    atomic_write_text(out / "tuners.md", header + table)
+    doc = {"budget": args.budget, "seeds": args.seeds, "scenarios": args.scenarios,
+           "steps": args.steps if args.scenarios is None else None, "tuners": names,
+           "table": rows, "runs": [_result_dict(r) for r in results]}
+    atomic_write_text(out / "tuners.json", json.dumps(doc, indent=1) + "\n")
+    lines = ["tuner,seed,evaluation,cost,best_so_far"]
+    for r in results:
+        for i, (c, b) in enumerate(zip(r.costs, r.best_trace), start=1):
+            lines.append(f"{r.name},{r.seed},{i},{c!r},{b!r}")
+    atomic_write_text(out / "traces.csv", "\n".join(lines) + "\n")
+    if not args.no_plots:
+        plot_traces(results, out / "tuners.png")
+    print(header + table, end="")
+    return 0

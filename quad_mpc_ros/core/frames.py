@@ -1,0 +1,173 @@
+"""Frame conversions between the model state and REP-147 odometry (ROS-free, SPEC 1).
+
+The model state (``dynamics``) holds ZYX Euler angles eta = (phi, theta, psi) and their *rates*
+eta_dot, and the world-frame (ENU) velocity xi_dot. REP-147 odometry carries the orientation as
+a quaternion, and the twist in the body frame (``base_link``): body linear velocity
+v_B = R^T xi_dot and body angular velocity omega_B = (p, q, r).
+
+Conventions:
+
+- R = R_EB(eta) = Rz(psi) Ry(theta) Rx(phi) maps body to world (the model's eq. 4 matrix).
+- Quaternions are (x, y, z, w), the order of ``geometry_msgs/Quaternion`` fields and of
+  ``scipy.spatial.transform.Rotation.as_quat``; they need not be unit (normalised here).
+- Euler rates to body rates (ZYX): omega_B = W(phi, theta) eta_dot with::
+
+      W = [[1,  0,         -sin(theta)          ],
+           [0,  cos(phi),   sin(phi) cos(theta) ],
+           [0, -sin(phi),   cos(phi) cos(theta) ]]
+
+  W is singular at |theta| = pi/2 (gimbal lock); the inverse raises ValueError there.
+
+All functions work on plain floats internally (the per-message cost matters in the nodes);
+inputs may be sequences or numpy arrays, outputs are numpy arrays.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+#: |cos(theta)| below this counts as gimbal lock in :func:`body_rates_to_euler_rates`.
+GIMBAL_EPS = 1e-9
+
+
+def _vec(v: Sequence[float], n: int, name: str) -> tuple[float, ...]:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(v)}")
+    return tuple(a.tolist())
+
+
+def euler_to_quaternion(euler: Sequence[float]) -> np.ndarray:
+    """ZYX Euler angles (phi, theta, psi) in rad -> unit quaternion (x, y, z, w), (4,)."""
+    return np.array(quaternion_tuple(*_vec(euler, 3, "euler")))
+
+
+def quaternion_tuple(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Float version of :func:`euler_to_quaternion` (no checks): (x, y, z, w)."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
+def quaternion_to_euler(quat: Sequence[float]) -> np.ndarray:
+    """Quaternion (x, y, z, w), any non-zero norm -> ZYX Euler (phi, theta, psi) in rad, (3,).
+
+    phi, psi in [-pi, pi], theta in [-pi/2, pi/2]. Raises ValueError for a zero or non-finite
+    quaternion.
+    """
+    x, y, z, w = _vec(quat, 4, "quaternion")
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(n) and n > 0.0):
+        raise ValueError(f"quaternion must be finite and non-zero, got {(x, y, z, w)}")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    theta = math.asin(max(-1.0, min(1.0, s)))
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.array([phi, theta, psi])
+
+
+def rotation_matrix(euler: Sequence[float]) -> np.ndarray:
+    """R_EB = Rz(psi) Ry(theta) Rx(phi), (3, 3): body-frame vectors -> world (ENU) frame."""
+    phi, theta, psi = _vec(euler, 3, "euler")
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cs, ss = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [cs * ct, cs * st * sf - ss * cf, cs * st * cf + ss * sf],
+            [ss * ct, ss * st * sf + cs * cf, ss * st * cf - cs * sf],
+            [-st, ct * sf, ct * cf],
+        ]
+    )
+
+
+def world_to_body_velocity(euler: Sequence[float], v_world: Sequence[float]) -> np.ndarray:
+    """World-frame velocity xi_dot (m/s, (3,)) -> body-frame velocity v_B = R^T xi_dot, (3,)."""
+    return rotation_matrix(euler).T @ np.array(_vec(v_world, 3, "v_world"))
+
+
+def body_to_world_velocity(euler: Sequence[float], v_body: Sequence[float]) -> np.ndarray:
+    """Body-frame velocity v_B (m/s, (3,)) -> world-frame velocity xi_dot = R v_B, (3,)."""
+    return rotation_matrix(euler) @ np.array(_vec(v_body, 3, "v_body"))
+
+
+def euler_rates_to_body_rates(euler: Sequence[float], euler_rates: Sequence[float]) -> np.ndarray:
+    """Euler rates (phid, thetad, psid) in rad/s -> body angular velocity (p, q, r), (3,)."""
+    phi, theta, _ = _vec(euler, 3, "euler")
+    dphi, dtheta, dpsi = _vec(euler_rates, 3, "euler_rates")
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    return np.array(
+        [
+            dphi - st * dpsi,
+            cf * dtheta + sf * ct * dpsi,
+            -sf * dtheta + cf * ct * dpsi,
+        ]
+    )
+
+
+def body_rates_to_euler_rates(euler: Sequence[float], body_rates: Sequence[float]) -> np.ndarray:
+    """Body angular velocity (p, q, r) in rad/s -> Euler rates (phid, thetad, psid), (3,).
+
+    Raises ValueError at gimbal lock (|cos(theta)| < GIMBAL_EPS).
+    """
+    phi, theta, _ = _vec(euler, 3, "euler")
+    p, q, r = _vec(body_rates, 3, "body_rates")
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    if abs(ct) < GIMBAL_EPS:
+        raise ValueError(f"Euler rates are undefined at gimbal lock (theta = {theta})")
+    dtheta = cf * q - sf * r
+    dpsi = (sf * q + cf * r) / ct
+    dphi = p + st * dpsi
+    return np.array([dphi, dtheta, dpsi])
+
+
+def state_to_odometry(x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Model state (12,) -> (position (3,), quaternion (x, y, z, w), v_body (3,), omega_body (3,)).
+
+    Position in m (world, ENU), v_body in m/s and omega_body in rad/s, both in the body frame
+    (REP-147 twist).
+    """
+    s = _vec(x, 12, "x")
+    euler = s[3:6]
+    return (
+        np.array(s[0:3]),
+        euler_to_quaternion(euler),
+        world_to_body_velocity(euler, s[6:9]),
+        euler_rates_to_body_rates(euler, s[9:12]),
+    )
+
+
+def odometry_to_state(
+    position: Sequence[float],
+    quaternion: Sequence[float],
+    v_body: Sequence[float],
+    omega_body: Sequence[float],
+) -> np.ndarray:
+    """Inverse of :func:`state_to_odometry`: REP-147 pose and body twist -> model state (12,).
+
+    The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValueError on a
+    zero/non-finite quaternion or at gimbal lock.
+    """
+    euler = quaternion_to_euler(quaternion)
+    out = np.empty(12)
+    out[0:3] = _vec(position, 3, "position")
+    out[3:6] = euler
+    out[6:9] = body_to_world_velocity(euler, v_body)
+    out[9:12] = body_rates_to_euler_rates(euler, omega_body)
+    return out
+
+
+def yaw_from_quaternion(quat: Sequence[float]) -> float:
+    """Heading psi (rad, ZYX yaw) of a quaternion (x, y, z, w)."""
+    return float(quaternion_to_euler(quat)[2])

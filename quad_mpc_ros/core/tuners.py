@@ -1,0 +1,269 @@
+"""Weight tuners compared at equal episode budgets: FALA, random search, CMA-ES, TPE.
+
+Every tuner has the same interface: ``tuner(evaluate, budget, seed) -> TunerResult``, where
+``evaluate(q (12,), r (4,)) -> float`` is the cost to minimise (eq. 14 on the paper scenario, or
+the mean eq. 14 cost over a scenario batch) and ``budget`` B is the number of ``evaluate`` calls
+(one call = one weight-set evaluation; with a batch of k scenarios it flies k episodes). Each
+tuner calls ``evaluate`` exactly B times, never caches, and is reproducible from ``seed``.
+The result holds every cost in call order and the best-cost-so-far trace.
+
+- ``fala``: the paper's FALA (:class:`~quad_mpc_ros.core.fala.FALA`, default
+  :class:`~quad_mpc_ros.core.fala.FalaConfig`: actions 1, 2, ..., 512, lambda = 0.01, Rb = 20),
+  one sample/update per evaluation; returns the best sample seen (it rarely converges in B).
+- ``random``: each weight drawn uniformly from the same 10-value grid 2^0 .. 2^9.
+- ``cmaes``: CMA-ES (``cma`` package) on the 16 log2-weights, bounds [0, 9] (the grid's range),
+  start 4.5 (the middle), sigma0 = 2.25 (a quarter of the range); weights 2^x, continuous.
+  The last generation may be partial: only the remaining budget is evaluated.
+- ``tpe``: optuna's TPE sampler over integer log2-weights in 0..9 (the same grid), if optuna is
+  installed (:func:`available_tuners`).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .fala import FALA, FalaConfig
+from .weights import N_Q, N_R
+
+Evaluator = Callable[[np.ndarray, np.ndarray], float]
+N_W = N_Q + N_R
+GRID_EXPONENTS = np.arange(10)  # the paper's actions 2^0 .. 2^9
+LOG2_BOUNDS = (0.0, 9.0)
+
+
+@dataclass(frozen=True)
+class TunerResult:
+    """One tuner run: costs (B,) in call order, best_trace (B,) running minimum, best weights."""
+
+    name: str
+    seed: int
+    budget: int
+    costs: np.ndarray
+    best_q: np.ndarray
+    best_r: np.ndarray
+    wall_time_s: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def best_trace(self) -> np.ndarray:
+        """(B,) best cost found after 1..B evaluations."""
+        return np.minimum.accumulate(self.costs)
+
+    @property
+    def best_cost(self) -> float:
+        """Lowest cost found within the budget."""
+        return float(self.costs.min())
+
+    def best_after(self, n: int) -> float:
+        """Best cost after the first ``n`` evaluations (1 <= n <= budget)."""
+        if not 1 <= n <= self.budget:
+            raise ValueError(f"n must be in [1, {self.budget}], got {n}")
+        return float(self.costs[:n].min())
+
+
+class _Counter:
+    """Wraps ``evaluate``: checks the cost, records it, refuses calls beyond the budget."""
+
+    def __init__(self, evaluate: Evaluator, budget: int) -> None:
+        self.evaluate, self.budget = evaluate, budget
+        self.costs: list[float] = []
+        self.best: tuple[float, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def left(self) -> int:
+        return self.budget - len(self.costs)
+
+    def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
+        if self.left <= 0:
+            raise RuntimeError("tuner exceeded its evaluation budget")
+        q, r = np.asarray(q, dtype=float), np.asarray(r, dtype=float)
+        c = float(self.evaluate(q, r))
+        if not math.isfinite(c):
+            raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
+        self.costs.append(c)
+        if self.best is None or c < self.best[0]:
+            self.best = (c, q.copy(), r.copy())
+        return c
+
+
+def _check(budget: int, seed: int) -> tuple[int, int]:
+    for name, v, lo in (("budget", budget, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or int(v) != v or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    return int(budget), int(seed)
+
+
+def _split(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return w[:N_Q].copy(), w[N_Q:].copy()
+
+
+def _run(name: str, body: Callable[[_Counter, int], dict | None], evaluate: Evaluator,
+         budget: int, seed: int) -> TunerResult:
+    budget, seed = _check(budget, seed)
+    counter = _Counter(evaluate, budget)
+    t0 = time.perf_counter()
+    extra = body(counter, seed) or {}
+    wall = time.perf_counter() - t0
+    if counter.left != 0:
+        raise RuntimeError(f"tuner {name} used {len(counter.costs)} of {budget} evaluations")
+    _, q, r = counter.best
+    return TunerResult(name, seed, budget, np.array(counter.costs), q, r, wall, extra)
+
+
+def fala_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
+               config: FalaConfig = FalaConfig()) -> TunerResult:
+    """FALA with ``config`` (paper settings by default): B sample/update iterations."""
+    def body(ev: _Counter, s: int) -> dict:
+        fala = FALA(config, seed=s)
+        while ev.left > 0 and not fala.converged:
+            q, r = fala.sample()
+            fala.update(ev(q, r))
+        while ev.left > 0:  # converged early: spend the rest on the learned weights' samples
+            q, r = fala.sample()
+            ev(q, r)
+        lq, lr = fala.most_probable()
+        return {"converged": fala.converged, "min_max_probability": fala.min_max_probability,
+                "most_probable_q": lq.tolist(), "most_probable_r": lr.tolist()}
+
+    return _run("fala", body, evaluate, budget, seed)
+
+
+def random_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
+    """Random search: each of the 16 weights uniform on the grid 2^0 .. 2^9."""
+    def body(ev: _Counter, s: int) -> None:
+        rng = np.random.default_rng(s)
+        while ev.left > 0:
+            ev(*_split(2.0 ** rng.choice(GRID_EXPONENTS, size=N_W)))
+
+    return _run("random", body, evaluate, budget, seed)
+
+
+def cmaes_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
+                sigma0: float = 2.25) -> TunerResult:
+    """CMA-ES on the 16 log2-weights in [0, 9] (module docstring); weights 2^x."""
+    import cma
+
+    def body(ev: _Counter, s: int) -> dict:
+        state = np.random.get_state()  # cma seeds numpy's global generator: restore it after
+        try:
+            es = cma.CMAEvolutionStrategy(
+                [sum(LOG2_BOUNDS) / 2] * N_W, sigma0,
+                {"bounds": list(LOG2_BOUNDS), "seed": s + 1, "verbose": -9},  # seed 0 = time
+            )
+            generations = 0
+            while ev.left > 0:
+                xs = es.ask()
+                if len(xs) > ev.left:  # partial last generation: evaluate what the budget allows
+                    for x in xs[: ev.left]:
+                        ev(*_split(2.0 ** np.clip(x, *LOG2_BOUNDS)))
+                    break
+                es.tell(xs, [ev(*_split(2.0 ** np.clip(x, *LOG2_BOUNDS))) for x in xs])
+                generations += 1
+        finally:
+            np.random.set_state(state)
+        return {"generations": generations, "popsize": es.popsize}
+
+    return _run("cmaes", body, evaluate, budget, seed)
+
+
+def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
+    """optuna TPE over integer log2-weights 0..9 per weight (the FALA grid)."""
+    import optuna
+
+    from .fala import AUTOMATON_NAMES
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+    def body(ev: _Counter, s: int) -> None:
+        study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=s))
+
+        def objective(trial) -> float:
+            k = np.array([trial.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
+            return ev(*_split(2.0 ** k))
+
+        study.optimize(objective, n_trials=ev.left)
+
+    return _run("tpe", body, evaluate, budget, seed)
+
+
+TUNERS: dict[str, Callable[..., TunerResult]] = {
+    "fala": fala_tuner,
+    "random": random_tuner,
+    "cmaes": cmaes_tuner,
+    "tpe": tpe_tuner,
+}
+
+
+def available_tuners() -> list[str]:
+    """Tuner names whose dependencies import (``tpe`` needs optuna, ``cmaes`` needs cma)."""
+    names = []
+    for name, module in (("fala", None), ("random", None), ("cmaes", "cma"), ("tpe", "optuna")):
+        if module is not None:
+            try:
+                __import__(module)
+            except ImportError:
+                continue
+        names.append(name)
+    return names
+
+
+def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
+    """Run the tuner called ``name`` (one of :data:`TUNERS`)."""
+    if name not in TUNERS:
+        raise ValueError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
+    return TUNERS[name](evaluate, budget, seed)
+
+
+def checkpoints(budget: int) -> tuple[int, int, int]:
+    """Evaluation counts reported in the table: B/10, B/2 and B (at least 1)."""
+    return (max(1, budget // 10), max(1, budget // 2), budget)
+
+
+def summarise(results: list[TunerResult]) -> list[dict]:
+    """Table rows, one per tuner: best cost after B/10, B/2, B (mean, sd over seeds), wall time.
+
+    Rows are in first-appearance order of the tuner names; sd is the sample sd (ddof=1, 0 for
+    one seed).
+    """
+    if not results:
+        raise ValueError("results must not be empty")
+    budgets = {r.budget for r in results}
+    if len(budgets) != 1:
+        raise ValueError(f"all results must share one budget, got {sorted(budgets)}")
+    budget = budgets.pop()
+    rows = []
+    for name in dict.fromkeys(r.name for r in results):
+        rs = [r for r in results if r.name == name]
+        row: dict = {"tuner": name, "seeds": [r.seed for r in rs], "budget": budget}
+        for n in checkpoints(budget):
+            v = np.array([r.best_after(n) for r in rs])
+            row[f"best_at_{n}"] = {"mean": float(v.mean()),
+                                   "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0}
+        wt = np.array([r.wall_time_s for r in rs])
+        row["wall_time_s"] = {"mean": float(wt.mean()),
+                              "sd": float(wt.std(ddof=1)) if len(wt) > 1 else 0.0}
+        best = min(rs, key=lambda r: r.best_cost)
+        row["best_cost"] = best.best_cost
+        row["best_q"] = best.best_q.tolist()
+        row["best_r"] = best.best_r.tolist()
+        rows.append(row)
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The :func:`summarise` rows as a markdown table (mean ± sd over seeds)."""
+    budget = rows[0]["budget"]
+    cps = checkpoints(budget)
+    head = ["tuner", "seeds"] + [f"best after {n}" for n in cps] + ["wall time (s)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in rows:
+        cells = [row["tuner"], str(len(row["seeds"]))]
+        cells += [f"{row[f'best_at_{n}']['mean']:.1f} ± {row[f'best_at_{n}']['sd']:.1f}"
+                  for n in cps]
+        cells.append(f"{row['wall_time_s']['mean']:.1f} ± {row['wall_time_s']['sd']:.1f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,322 @@
+"""Shared helpers of the rclpy nodes: the ``main`` pattern, message conversions, parameters.
+
+- :func:`run_node`: the Jazzy ``main`` pattern. ``rclpy.init`` installs the SIGINT and SIGTERM
+  handlers, both shut the context down, the spin ends, the node is closed and destroyed, and the
+  process exits 0. A configuration error while constructing the node (ValueError,
+  ParameterException, FileNotFoundError) is logged as one clear line and gives exit code 1.
+  A node may end the spin itself by completing its ``done`` future with an exit code.
+- State <-> ``nav_msgs/Odometry`` (REP-147: pose of the body in the world frame, twist in the
+  body frame; see :mod:`quad_mpc_ros.core.frames`), U <-> ``geometry_msgs/WrenchStamped``
+  (body frame: ``force.z = U1``, ``torque.x = l U2``, ``torque.y = l U3``, ``torque.z = U4``).
+- Parameter helpers: declare with a description, read-only unless stated, floats accepting
+  integer overrides (``-p dt:=1``), checked conversions raising ValueError naming the parameter;
+  :func:`vehicle_parameters` builds a :class:`QuadParams` whose defaults are the QBall 2 table.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.logging import get_logger
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..core import frames
+from ..core.params import Limits, QuadParams
+
+#: QoS of the control topics (odom, cmd/wrench): reliable, deep enough that a slow subscriber
+#: (tuner, recorder) never loses a lockstep message.
+CONTROL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: QoS of monitoring topics (status, plans).
+MONITOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+)
+#: QoS of "latest value" topics (e.g. fala/probabilities): a late subscriber gets the last one.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+CONFIG_ERRORS = (ValueError, ParameterException, FileNotFoundError)
+
+
+class ConfigError(ValueError):
+    """Invalid node configuration (bad parameter value); the node exits with code 1."""
+
+
+# ---- main pattern -------------------------------------------------------------------------
+def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None) -> int:
+    """Initialise rclpy, construct ``factory()``, spin until shutdown or ``node.done``; exit code.
+
+    ``name``: logger name for start-up errors. Returns 0 after SIGINT/SIGTERM, the value the
+    node's ``done`` future was completed with (if it has one), or 1 on a configuration error.
+    """
+    rclpy.init(args=None if args is None else list(args))
+    node = None
+    code = 0
+    executor = SingleThreadedExecutor()
+    try:
+        try:
+            node = factory()
+        except CONFIG_ERRORS as exc:
+            get_logger(name).fatal(f"invalid configuration: {exc}")
+            return 1
+        executor.add_node(node)
+        done = getattr(node, "done", None)
+        if done is not None:
+            executor.spin_until_future_complete(done)
+            if done.done():
+                code = int(done.result() or 0)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return code
+
+
+def steady_clock() -> Clock:
+    """A monotonic wall clock for timeouts that must run even when simulated time stands still."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def exit_logger(node, name: str):
+    """The node's logger while its context lives, else a console-only logger (after a signal)."""
+    if node.context.ok():
+        return node.get_logger()
+    return get_logger(f"{name}.exit")
+
+
+# ---- time ---------------------------------------------------------------------------------
+def stamp_to_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds (>= 0) -> builtin_interfaces/Time."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def seconds_to_ns(seconds: float) -> int:
+    """Seconds -> integer nanoseconds, rounded (so k * dt stamps are exact integers)."""
+    return int(round(seconds * 1e9))
+
+
+# ---- messages -----------------------------------------------------------------------------
+def state_to_odometry(
+    x: Sequence[float], stamp: Time, frame_id: str = "world", child_frame_id: str = "base_link"
+) -> Odometry:
+    """Model state (12,) -> nav_msgs/Odometry (REP-147; twist in the body frame).
+
+    Non-finite states are published as they are (the plant's truth); receivers must check.
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    x = np.asarray(x, dtype=float)
+    if np.all(np.isfinite(x)):
+        pos, quat, v_b, w_b = frames.state_to_odometry(x)
+    else:  # keep NaN/inf visible instead of failing in the conversion
+        pos, quat, v_b, w_b = x[0:3], np.array([math.nan] * 4), x[6:9], x[9:12]
+    p = msg.pose.pose
+    p.position.x, p.position.y, p.position.z = (float(v) for v in pos)
+    o = p.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in quat)
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = (float(v) for v in v_b)
+    t.angular.x, t.angular.y, t.angular.z = (float(v) for v in w_b)
+    return msg
+
+
+def odometry_arrays(msg: Odometry) -> tuple[list[float], list[float], list[float], list[float]]:
+    """(position, quaternion (x, y, z, w), body linear velocity, body angular velocity) lists."""
+    p = msg.pose.pose.position
+    o = msg.pose.pose.orientation
+    v = msg.twist.twist.linear
+    w = msg.twist.twist.angular
+    return [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], [v.x, v.y, v.z], [w.x, w.y, w.z]
+
+
+def odometry_to_state(msg: Odometry, quaternion_tolerance: float = 0.1) -> np.ndarray:
+    """nav_msgs/Odometry -> model state (12,). Raises ValueError with the reason if unusable.
+
+    Unusable: a non-finite field, a quaternion whose norm differs from 1 by more than
+    ``quaternion_tolerance`` (it is normalised otherwise), or an attitude at gimbal lock.
+    """
+    pos, quat, v_b, w_b = odometry_arrays(msg)
+    values = pos + quat + v_b + w_b
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError("odometry has non-finite values")
+    norm = math.sqrt(sum(q * q for q in quat))
+    if abs(norm - 1.0) > quaternion_tolerance:
+        raise ValueError(f"odometry quaternion norm {norm:.3g} is not 1")
+    return frames.odometry_to_state(pos, quat, v_b, w_b)
+
+
+def u_to_wrench(u: Sequence[float], arm_length: float, stamp: Time, frame_id: str = "base_link") -> WrenchStamped:
+    """U (4,) [U1 (N), U2 (N), U3 (N), U4 (N m)] -> body-frame geometry_msgs/WrenchStamped."""
+    msg = WrenchStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.wrench.force.z = float(u[0])
+    msg.wrench.torque.x = float(arm_length * u[1])
+    msg.wrench.torque.y = float(arm_length * u[2])
+    msg.wrench.torque.z = float(u[3])
+    return msg
+
+
+def wrench_to_u(msg: WrenchStamped, arm_length: float) -> np.ndarray:
+    """Body-frame geometry_msgs/WrenchStamped -> U (4,); force.x/.y are not actuated (ignored)."""
+    w = msg.wrench
+    return np.array(
+        [w.force.z, w.torque.x / arm_length, w.torque.y / arm_length, w.torque.z], dtype=float
+    )
+
+
+def key_values(values: dict[str, Any]) -> list[KeyValue]:
+    """A mapping -> diagnostic_msgs/KeyValue list (floats with repr precision, lists as text)."""
+    out = []
+    for k, v in values.items():
+        if isinstance(v, bool):
+            text = "true" if v else "false"
+        elif isinstance(v, float):
+            text = repr(v)
+        elif isinstance(v, (list, tuple, np.ndarray)):
+            text = "[" + ", ".join(repr(float(e)) for e in v) + "]"
+        else:
+            text = str(v)
+        out.append(KeyValue(key=k, value=text))
+    return out
+
+
+def diagnostic_status(
+    name: str, level: bytes | int, message: str, values: dict[str, Any], hardware_id: str = ""
+) -> DiagnosticStatus:
+    """diagnostic_msgs/DiagnosticStatus; ``level``: DiagnosticStatus.OK/WARN/ERROR/STALE or int."""
+    return DiagnosticStatus(
+        level=bytes([level]) if isinstance(level, int) else level, name=name, message=message,
+        hardware_id=hardware_id,
+        values=key_values(values),
+    )
+
+
+# ---- parameters ---------------------------------------------------------------------------
+def declare(node, name: str, default: Any, description: str = "", read_only: bool = True) -> Any:
+    """Declare ``name`` with ``default`` and return its (possibly overridden) value.
+
+    Floats and float lists use dynamic typing so integer overrides are accepted; use the
+    ``as_*`` helpers to convert and check the value.
+    """
+    dynamic = isinstance(default, float) or (
+        isinstance(default, (list, tuple)) and any(isinstance(v, float) for v in default)
+    )
+    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic)
+    if isinstance(default, tuple):
+        default = list(default)
+    return node.declare_parameter(name, default, desc).value
+
+
+def as_float(value: Any, name: str, positive: bool = False, non_negative: bool = False) -> float:
+    """A finite float (int accepted, bool not); ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"parameter '{name}' must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"parameter '{name}' must be finite, got {v!r}")
+    if positive and not v > 0:
+        raise ConfigError(f"parameter '{name}' must be > 0, got {v!r}")
+    if non_negative and not v >= 0:
+        raise ConfigError(f"parameter '{name}' must be >= 0, got {v!r}")
+    return v
+
+
+def as_int(value: Any, name: str, minimum: int | None = None) -> int:
+    """An integer >= ``minimum``; ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"parameter '{name}' must be an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ConfigError(f"parameter '{name}' must be >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def as_float_list(value: Any, name: str, lengths: Sequence[int] | None = None) -> np.ndarray:
+    """A finite float array with one of ``lengths`` entries; ValueError naming ``name``."""
+    if isinstance(value, (str, bytes, bool)) or not hasattr(value, "__len__"):
+        raise ConfigError(f"parameter '{name}' must be a list of numbers, got {value!r}")
+    items = list(value)
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in items):
+        raise ConfigError(f"parameter '{name}' must be a list of numbers, got {items!r}")
+    arr = np.array(items, dtype=float)
+    if lengths is not None and arr.size not in lengths:
+        want = " or ".join(str(n) for n in lengths)
+        raise ConfigError(f"parameter '{name}' must have {want} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"parameter '{name}' must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_choice(value: Any, name: str, choices: Sequence[str]) -> str:
+    """One of ``choices``; ValueError naming ``name`` otherwise."""
+    if value not in choices:
+        raise ConfigError(f"parameter '{name}' must be one of {list(choices)}, got {value!r}")
+    return str(value)
+
+
+_VEHICLE_FIELDS = ("g", "m", "l", "ix", "iy", "iz", "kd", "km")
+_VEHICLE_DOC = {
+    "g": "gravity (m/s^2)", "m": "mass (kg)", "l": "arm length (m)",
+    "ix": "inertia about x (kg m^2)", "iy": "inertia about y (kg m^2)",
+    "iz": "inertia about z (kg m^2)", "kd": "translational drag (x, y, z) (kg/s)",
+    "km": "rotor torque/force constant (m)",
+}
+
+
+def vehicle_parameters(node, horizon: bool = False, limits: bool = True) -> QuadParams:
+    """Declare ``vehicle.*``, ``dt`` (and ``limits.*``, ``horizon``) and build the QuadParams.
+
+    Defaults are :class:`QuadParams` / :class:`Limits` defaults (QBall 2, paper Table 1), so the
+    table lives in one place; parameter files may override any of them. Read-only.
+    """
+    base = QuadParams()
+    over: dict[str, Any] = {}
+    for f in _VEHICLE_FIELDS:
+        name = f"vehicle.{f}"
+        default = getattr(base, f)
+        value = declare(node, name, list(default) if f == "kd" else float(default), _VEHICLE_DOC[f])
+        over[f] = tuple(as_float_list(value, name, (3,))) if f == "kd" else as_float(value, name)
+    lim = {}
+    for f in fields(Limits) if limits else ():
+        name = f"limits.{f.name}"
+        lim[f.name] = as_float(declare(node, name, float(getattr(base.limits, f.name)), "limit"), name)
+    over["dt"] = as_float(declare(node, "dt", float(base.dt), "sampling time T (s)"), "dt", positive=True)
+    if horizon:
+        over["horizon"] = as_int(declare(node, "horizon", int(base.horizon), "MPC horizon N (steps)"), "horizon", 1)
+    try:
+        over["limits"] = Limits(**lim)
+        return base.with_overrides(over)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
