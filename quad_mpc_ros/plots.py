@@ -93,3 +93,36 @@ def plot_accumulated_error(
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_probabilities(
+    probabilities: np.ndarray,
+    path: str | Path,
+    iterations: np.ndarray | None = None,
+    actions: tuple[float, ...] | None = None,
+    automata: Mapping[str, int] | None = None,
+) -> Path:
+    """Fig. 2: probability of the chosen action of the x, y, z automata vs iteration.
+
+    probabilities: (K, Nr, Na) distributions after each of K updates; the chosen action of an
+    automaton is its most probable one after the last update. iterations: (K,) (default 1..K);
+    actions: the Na weight values, for the legend; automata: label -> automaton index
+    (default q_x, q_y, q_z = 0, 1, 2).
+    """
+    probabilities = np.asarray(probabilities, dtype=float)
+    automata = automata or {"q_x": 0, "q_y": 1, "q_z": 2}
+    it = np.arange(1, len(probabilities) + 1) if iterations is None else iterations
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, j in automata.items():
+        p = probabilities[:, j, :]
+        chosen = int(np.argmax(p[-1])) if len(p) else 0
+        label = f"{name} (weight {actions[chosen]:g})" if actions is not None else name
+        ax.plot(it, p[:, chosen] if len(p) else [], label=label)
+    ax.set_xlabel("iteration n")
+    ax.set_ylabel("probability of chosen action (-)")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("FALA convergence of the translational-position weights (Fig. 2)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path)

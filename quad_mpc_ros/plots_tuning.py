@@ -56,30 +56,25 @@ def plot_fig2(
     it = cols["iteration"]
     ckpt = load_checkpoint(out)
     actions = ckpt["settings"]["fala"]["actions"] if ckpt else FalaConfig().actions
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name in automata:
+    from .plots import plot_probabilities
+
+    names = list(automata)
+    series = []
+    for name in names:
         keys = sorted(
             (k for k in cols if k.startswith(f"p_{name}_") and k.rsplit("_", 1)[1].isdigit()),
             key=lambda k: int(k.rsplit("_", 1)[1]),
         )
         if not keys:
             raise ValueError(f"{out / PROBABILITIES_FILE}: no columns for automaton {name!r}")
-        p = np.stack([cols[k] for k in keys], axis=1)  # (iterations, Na)
-        chosen = int(np.argmax(p[-1])) if len(p) else 0
-        label = f"{name} (weight {actions[chosen]:g})" if len(keys) == len(actions) else name
-        ax.plot(it, p[:, chosen] if len(p) else [], label=label)
-    ax.set_xlabel("iteration n")
-    ax.set_ylabel("probability of chosen action (-)")
-    ax.set_ylim(0, 1.02)
-    ax.set_title("FALA convergence of the translational-position weights (Fig. 2)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
+        series.append(np.stack([cols[k] for k in keys], axis=1))  # (iterations, Na)
+    probs = np.stack(series, axis=1)  # (iterations, len(automata), Na)
     dest = Path(path) if path is not None else out / FIG2_FILE
-    fig.savefig(dest, dpi=120)
-    plt.close(fig)
-    return dest
+    return plot_probabilities(
+        probs, dest, iterations=it,
+        actions=tuple(actions) if probs.shape[2] == len(actions) else None,
+        automata={name: i for i, name in enumerate(names)},
+    )
 
 
 def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None) -> Path:
@@ -101,29 +96,6 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     ax.legend()
     fig.tight_layout()
     dest = Path(path) if path is not None else out / COST_FILE
-    fig.savefig(dest, dpi=120)
-    plt.close(fig)
-    return dest
-
-
-def plot_fig5(
-    curves: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str | os.PathLike
-) -> Path:
-    """Fig. 5: accumulated squared error sum e^2 (m^2) vs time (s), one line per weight set.
-
-    curves: (label, time (T,) s, accumulated error (T,) m^2).
-    """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for label, t, acc in curves:
-        ax.plot(t, acc, label=label)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("accumulated error sum e^2 (m^2)")
-    ax.set_title("Accumulated tracking error (Fig. 5)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    dest = Path(path)
     fig.savefig(dest, dpi=120)
     plt.close(fig)
     return dest

@@ -102,13 +102,14 @@ def run(args: argparse.Namespace) -> int:
     for label, ws in sets:
         result = run_episode(ws.q, ws.r, steps=args.steps)
         rows.append(episode_row(label, ws, result))
-        curves.append((label, result.time[1:], result.accumulated_error))
+        curves.append((label, result.time[1:], result.tracking_error))
     doc = {"steps": args.steps, "scenario": "paper", "sets": rows}
     atomic_write_text(out / "compare.json", json.dumps(doc, indent=2) + "\n")
     atomic_write_text(out / "compare.md", markdown_table(rows, args.steps))
     if not args.no_plots:
-        from ..plots_tuning import FIG5_FILE, plot_fig5
+        from ..plots import plot_accumulated_error
+        from ..plots_tuning import FIG5_FILE
 
-        plot_fig5(curves, out / FIG5_FILE)
+        plot_accumulated_error({label: (t, e) for label, t, e in curves}, out / FIG5_FILE)
     print(markdown_table(rows, args.steps))
     return 0
