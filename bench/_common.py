@@ -92,7 +92,7 @@ def scenario_states(quick: bool = False) -> dict[str, tuple[np.ndarray, np.ndarr
     from quad_mpc_ros.core.episode import run_episode
     from quad_mpc_ros.core.weights import PAPER_LEARNED
 
-    steps = 40 if quick else 150
+    steps = 15 if quick else 150
     out = {}
     for name, (q, r) in {
         "paper_learned": (PAPER_LEARNED.q, PAPER_LEARNED.r),

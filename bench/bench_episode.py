@@ -113,7 +113,7 @@ def run(quick: bool = False) -> dict:
             "time": t,
             "split_fraction": _split(prof),
         }
-    res["blas_threads"] = _blas(3 if quick else 10, 1 if quick else 3)
+    res["blas_threads"] = None if quick else _blas(10, 3)
     return res
 
 

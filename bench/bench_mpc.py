@@ -3,8 +3,8 @@
 For the states along two paper-scenario episodes (paper-learned weights, mostly closed form;
 aggressive weights, bounds active) this times, side by side in one run:
 
-- ``mpc_solve``: ``MPC.solve`` as shipped (OSQP back-end, fast path on), every state;
-- ``mpc_solve_daqp``: the same with the DAQP back-end;
+- ``mpc_solve_osqp``: ``MPC.solve`` with the OSQP back-end (fast path on), every state;
+- ``mpc_solve_daqp``: the same with the DAQP back-end (the default since this benchmark);
 - ``cvxpy_osqp``: a straightforward CVXPY formulation of the same condensed hard-bound QP with a
   parameter for dX0, re-solved each step with OSQP through CVXPY (same tolerances);
 - ``osqp`` / ``daqp`` / ``proxqp`` / ``clarabel``: the bare solver call on the same matrices
@@ -139,7 +139,7 @@ class _Cvxpy:
 
     def __call__(self, dx0):
         self.dx0.value = dx0
-        self.problem.solve(solver=self.cp.OSQP, warm_start=True, eps_abs=self.s.eps_abs,
+        self.problem.solve(solver=self.cp.OSQP, warm_start=True, verbose=False, eps_abs=self.s.eps_abs,
                            eps_rel=self.s.eps_rel, max_iter=self.s.max_iter, polishing=self.s.polish)
         return self.g.value
 
@@ -171,7 +171,7 @@ def run(quick: bool = False) -> dict:
         ref_u, methods = [], []
         mpc_d = {}
         for rep in range(reps):
-            for label, solver in (("mpc_solve", "osqp"), ("mpc_solve_daqp", "daqp")):
+            for label, solver in (("mpc_solve_osqp", "osqp"), ("mpc_solve_daqp", "daqp")):
                 m = MPC(q=q, r=r, options=MpcOptions(solver=solver))
                 for i, x in enumerate(states):
                     t0 = time.perf_counter()
@@ -180,7 +180,7 @@ def run(quick: bool = False) -> dict:
                     samples.setdefault(label, []).append(dt)
                     if sol.method == "qp":
                         qp_only.setdefault(label, []).append(dt)
-                    if rep == 0 and label == "mpc_solve":
+                    if rep == 0 and label == "mpc_solve_osqp":
                         ref_u.append(sol.u.copy())
                         methods.append(sol.method)
                     if rep == 0 and label == "mpc_solve_daqp":
@@ -198,7 +198,7 @@ def run(quick: bool = False) -> dict:
         names = ["cvxpy_osqp"] + [f.name for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])]
         for label, make in zip(names, cands):
             dev, nfail = 0.0, 0
-            for rep in range(reps):
+            for rep in range(1 if label == "clarabel" else reps):  # set up per call: slow
                 solver = make()
                 for i, (dx0, qv, lo, hi) in enumerate(data):
                     t0 = time.perf_counter()
@@ -215,14 +215,21 @@ def run(quick: bool = False) -> dict:
             maxdev[label], fails[label] = dev, nfail
         st = {k: stats_us(v) for k, v in samples.items()}
         st_qp = {k: stats_us(v) for k, v in qp_only.items()}
-        mean = st["mpc_solve"]["mean_us"]
+        mean = st["mpc_solve_osqp"]["mean_us"]
         ratios = {
             "cvxpy_over_mpc_mean": st["cvxpy_osqp"]["mean_us"] / mean,
             "osqp_over_mpc_mean": st["osqp"]["mean_us"] / mean if "osqp" in st else None,
         }
+        if "mpc_solve_daqp" in st:
+            ratios["cvxpy_over_mpc_daqp_mean"] = st["cvxpy_osqp"]["mean_us"] / st["mpc_solve_daqp"]["mean_us"]
+        if qp_steps and "osqp" in st_qp and "daqp" in st_qp:
+            ratios["bare_osqp_over_bare_daqp_qp_steps"] = st_qp["osqp"]["mean_us"] / st_qp["daqp"]["mean_us"]
+            ratios["mpc_osqp_over_mpc_daqp_qp_steps"] = (
+                st_qp["mpc_solve_osqp"]["mean_us"] / st_qp["mpc_solve_daqp"]["mean_us"]
+            )
         if qp_steps and "osqp" in st_qp:
             ratios["mpc_overhead_over_bare_osqp_qp_steps"] = (
-                st_qp["mpc_solve"]["mean_us"] / st_qp["osqp"]["mean_us"]
+                st_qp["mpc_solve_osqp"]["mean_us"] / st_qp["osqp"]["mean_us"]
             )
         if qp_steps and "daqp" in st_qp and "mpc_solve_daqp" in st_qp:
             ratios["mpc_daqp_overhead_over_bare_daqp_qp_steps"] = (

@@ -11,6 +11,9 @@ to ``odom`` and ``cmd/wrench`` and stamps each arrival with a monotonic clock:
 - real-time factor: n * dt of simulated time over the wall time from odometry 1 to odometry n
   (step 0 is excluded: it waits for discovery).
 
+Environment ``BENCH_ROS_PROFILE=<folder>``: run each node under cProfile, writing
+``<folder>/<node>.prof`` (to find where a step's time goes; the figures are then not quotable).
+
 If the nodes cannot be imported or the loop does not run, the result says so
 (``available: false`` and the reason) instead of a number.
 """
@@ -33,6 +36,7 @@ def _probe(n: int, timeout: float) -> dict:
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
 
     from quad_mpc_ros.nodes.common import CONTROL_QOS
 
@@ -44,12 +48,27 @@ def _probe(n: int, timeout: float) -> dict:
     def ns(stamp) -> int:
         return stamp.sec * 1_000_000_000 + stamp.nanosec
 
-    node.create_subscription(Odometry, "odom", lambda m: t_odom.setdefault(ns(m.header.stamp), time.monotonic()), CONTROL_QOS)
-    node.create_subscription(WrenchStamped, "cmd/wrench", lambda m: t_cmd.setdefault(ns(m.header.stamp), time.monotonic()), CONTROL_QOS)
+    def arrival(times: dict[int, float]):
+        return lambda m: times.setdefault(ns(m.header.stamp), time.monotonic())
+
+    node.create_subscription(Odometry, "odom", arrival(t_odom), CONTROL_QOS)
+    node.create_subscription(WrenchStamped, "cmd/wrench", arrival(t_cmd), CONTROL_QOS)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     dt_ns = 100_000_000
     end = time.monotonic() + timeout
+    # the loop may run (or finish) before this probe is connected: once both publishers are
+    # matched, restart the episode with the plant's reset service and measure from step 0
+    reset = node.create_client(Trigger, "reset")
+    while time.monotonic() < end and not (
+        reset.service_is_ready() and node.count_publishers("odom") >= 1
+        and node.count_publishers("cmd/wrench") >= 1
+    ):
+        ex.spin_once(timeout_sec=0.05)
+    fut = reset.call_async(Trigger.Request())
+    t_odom.clear()
+    t_cmd.clear()
+    ex.spin_until_future_complete(fut, timeout_sec=max(end - time.monotonic(), 0.1))
     while time.monotonic() < end and (n * dt_ns) not in t_odom:
         ex.spin_once(timeout_sec=0.1)
     node.destroy_node()
@@ -89,8 +108,25 @@ def _domain():
         sys.path.pop(0)
 
 
+#: mpc_node parameter sets measured (side by side, alternated): as shipped, and with the
+#: monitoring outputs (predicted path, perturbation) off, to show what they cost.
+VARIANTS = {"defaults": [], "no_path_no_perturbation": ["publish_path:=false",
+                                                         "publish_perturbation:=false"]}
+
+
 def run(quick: bool = False) -> dict:
-    """Run benchmark 4; returns a JSON-friendly dict (see module doc)."""
+    """Run benchmark 4 for each of VARIANTS; returns {"variants": {name: figures}}."""
+    out: dict = {"variants": {}}
+    for name, params in VARIANTS.items():
+        out["variants"][name] = _run_one(quick, params)
+        r = out["variants"][name]
+        if not r.get("available") and "importable" in r.get("reason", ""):
+            return {"variants": {}, "available": False, "reason": r["reason"]}
+    return out
+
+
+def _run_one(quick: bool, mpc_params: list[str]) -> dict:
+    """One lockstep run: plant + mpc_node (with ``mpc_params``) + probe."""
     n = 50 if quick else 1000
     try:
         import quad_mpc_ros.nodes.mpc_node  # noqa: F401
@@ -107,8 +143,10 @@ def run(quick: bool = False) -> dict:
     logs = Path(os.environ.get("TMPDIR", "/tmp"))
     procs = []
     try:
-        for exe, params in (("plant_node", [f"max_steps:={n}"]), ("mpc_node", [])):
-            argv = [sys.executable, "-m", f"quad_mpc_ros.nodes.{exe}", "--ros-args"]
+        for exe, params in (("plant_node", [f"max_steps:={n}"]), ("mpc_node", mpc_params)):
+            prof = os.environ.get("BENCH_ROS_PROFILE")  # folder: cProfile each node into it
+            wrap = ["-m", "cProfile", "-o", str(Path(prof) / f"{exe}.prof")] if prof else []
+            argv = [sys.executable, *wrap, "-m", f"quad_mpc_ros.nodes.{exe}", "--ros-args"]
             for p in params:
                 argv += ["-p", p]
             log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")

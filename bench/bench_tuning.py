@@ -18,6 +18,40 @@ class _Budget(Exception):
     pass
 
 
+def backend_comparison(n_sets: int = 12, seed: int = 1) -> dict:
+    """Episodes of ``n_sets`` random weight sets drawn from the FALA action set (what a tuning
+    run flies), with the OSQP and the DAQP back-end alternated: ms per episode and the largest
+    relative difference of the episode costs (eq. 14)."""
+    import numpy as np
+
+    from quad_mpc_ros.core.episode import run_episode
+    from quad_mpc_ros.core.fala import FalaConfig
+    from quad_mpc_ros.core.mpc import MpcOptions
+
+    rng = np.random.default_rng(seed)
+    acts = np.array(FalaConfig().actions)
+    sets = [(rng.choice(acts, 12), rng.choice(acts, 4)) for _ in range(n_sets)]
+    t = {"osqp": 0.0, "daqp": 0.0}
+    costs: dict[str, list[float]] = {"osqp": [], "daqp": []}
+    qp_steps = 0
+    for q, r in sets:
+        for solver in ("osqp", "daqp"):
+            t0 = time.perf_counter()
+            res = run_episode(q, r, options=MpcOptions(solver=solver))
+            t[solver] += time.perf_counter() - t0
+            costs[solver].append(res.cost)
+            if solver == "osqp":
+                qp_steps += sum(m == "qp" for m in res.methods)
+    a, b = np.array(costs["osqp"]), np.array(costs["daqp"])
+    return {
+        "weight_sets": n_sets,
+        "qp_steps_per_episode": qp_steps / n_sets,
+        "ms_per_episode": {k: 1e3 * v / n_sets for k, v in t.items()},
+        "osqp_over_daqp": t["osqp"] / t["daqp"],
+        "max_rel_cost_difference": float(np.max(np.abs(a - b) / np.abs(a))),
+    }
+
+
 def run(quick: bool = False, budget_s: float = 600.0, seed: int = 0) -> dict:
     """Run benchmark 3; returns a JSON-friendly dict (see module doc)."""
     try:
@@ -32,7 +66,7 @@ def run(quick: bool = False, budget_s: float = 600.0, seed: int = 0) -> dict:
         flown[0] += 1
         return base(q, r)
 
-    max_it = 20 if quick else 20000
+    max_it = 5 if quick else 20000
     t0 = time.perf_counter()
     marks: dict[int, float] = {}
     last: dict = {}
@@ -57,6 +91,7 @@ def run(quick: bool = False, budget_s: float = 600.0, seed: int = 0) -> dict:
     its = int(summary.get("iterations", last.get("it", 0)))
     return {
         "available": True,
+        "backends": backend_comparison(3 if quick else 12),
         "seed": seed,
         "quick": quick,
         "max_iterations": max_it,

@@ -65,16 +65,24 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
     for scen, s in (mpc.get("scenarios") or {}).items():
         tag = f"{scen} ({s['closed_form_steps']} closed form, {s['qp_steps']} QP of {s['states']})"
         a = s["all_steps"]
-        add(f"MPC.solve p50, {tag}", _get(a, "mpc_solve", "p50_us"), " us")
-        add(f"MPC.solve p99, {tag}", _get(a, "mpc_solve", "p99_us"), " us", "mpc_p99")
-        add(f"MPC.solve (daqp) p99, {scen}", _get(a, "mpc_solve_daqp", "p99_us"), " us", "mpc_p99")
+        add(f"MPC.solve (osqp) p50, {tag}", _get(a, "mpc_solve_osqp", "p50_us"), " us")
+        add(f"MPC.solve (osqp) p99, {tag}", _get(a, "mpc_solve_osqp", "p99_us"), " us", "mpc_p99")
+        add(f"MPC.solve (daqp, default) p99, {scen}", _get(a, "mpc_solve_daqp", "p99_us"), " us", "mpc_p99")
         for k in ("cvxpy_osqp", "osqp", "daqp", "proxqp", "clarabel"):
             if k in a:
                 ok = s["inputs_agree"].get(k)
                 add(f"{k} p50 / p99 (inputs agree: {ok}), {scen}", a[k]["p50_us"], " us", None)
                 rows[-1] = (rows[-1][0], f"{a[k]['p50_us']:.1f} / {a[k]['p99_us']:.1f} us", "", "")
-        add(f"mean CVXPY / mean MPC.solve, {scen}", s["ratios"]["cvxpy_over_mpc_mean"], "x",
+        add(f"mean CVXPY / mean MPC.solve(osqp), {scen}", s["ratios"]["cvxpy_over_mpc_mean"], "x",
             "cvxpy_ratio")
+        v = s["ratios"].get("cvxpy_over_mpc_daqp_mean")
+        if v is not None:
+            add(f"mean CVXPY / mean MPC.solve(daqp), {scen}", v, "x", "cvxpy_ratio")
+        for key, text in (("bare_osqp_over_bare_daqp_qp_steps", "bare OSQP / bare DAQP"),
+                          ("mpc_osqp_over_mpc_daqp_qp_steps", "MPC.solve osqp / daqp")):
+            v = s["ratios"].get(key)
+            if v is not None:
+                add(f"{text} on QP steps (mean), {scen}", v, "x", None, "{:.1f}")
         ov = s["ratios"].get("mpc_overhead_over_bare_osqp_qp_steps")
         if ov is not None:
             add(f"MPC.solve / bare OSQP on QP steps, {scen}", ov, "x", "overhead", "{:.2f}")
@@ -107,14 +115,26 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
         add(f"{label}, seed {tu['seed']}, {tu['iterations']} iterations, "
             f"{tu['episodes_flown']} episodes flown", tu["wall_time_s"], " s",
             "fala" if tu["converged"] else None)
+        bk = tu.get("backends") or {}
+        if bk:
+            add(f"FALA-like episodes ({bk['weight_sets']} random sets, "
+                f"{bk['qp_steps_per_episode']:.1f} QP steps each): osqp / daqp time "
+                f"(costs agree to {bk['max_rel_cost_difference']:.0e} rel.)",
+                bk["osqp_over_daqp"], "x", None, "{:.2f}")
     elif tu:
         rows.append(("FALA run", "n/a: " + tu.get("reason", ""), TARGETS["fala"][0], ""))
     ros = results.get("ros") or {}
-    if ros.get("available"):
-        add(f"ROS lockstep real-time factor ({ros['steps']} steps)", ros["real_time_factor"], "x", "rtf")
-        add("ROS odom -> command latency p50", ros["latency_ms"]["p50"], " ms", None, "{:.2f}")
-        add("ROS odom -> command latency p99", ros["latency_ms"]["p99"], " ms", "latency", "{:.2f}")
-    elif ros:
+    for variant, r in (ros.get("variants") or {}).items():
+        if r.get("available"):
+            add(f"ROS lockstep real-time factor ({r['steps']} steps), {variant}",
+                r["real_time_factor"], "x", "rtf")
+            add(f"ROS odom -> command latency p50, {variant}", r["latency_ms"]["p50"], " ms", None,
+                "{:.2f}")
+            add(f"ROS odom -> command latency p99, {variant}", r["latency_ms"]["p99"], " ms",
+                "latency", "{:.2f}")
+        else:
+            rows.append((f"ROS lockstep, {variant}", "not measurable: " + r.get("reason", ""), "", ""))
+    if ros and not ros.get("variants"):
         rows.append(("ROS lockstep", "not measurable: " + ros.get("reason", ""), "", ""))
     return rows
 

@@ -3,4 +3,12 @@
 ``quad_mpc_ros.core`` is the ROS-free numerics; ``quad_mpc_ros.nodes`` are the rclpy adapters.
 """
 
+import os
+
 __version__ = "0.1.0"
+
+# The matrices here are small (at most 360 x 120): OpenBLAS's thread pool makes their products
+# several times slower, much more so on a loaded machine (bench: episode 3.3x, MPC set-up 7.9x).
+# Single-threaded BLAS unless the user chose otherwise; effective only when this package is
+# imported before numpy (console scripts and nodes do; a notebook can export it first).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -107,3 +107,23 @@ def test_params_validation():
         QuadParams(kd=(0.1, 0.1))
     p = QuadParams().with_overrides({"m": 2.0, "limits": {"u1_max": 30.0}})
     assert p.m == 2.0 and p.limits.u1_max == 30.0 and QuadParams().m == 1.79
+
+
+def test_step_equals_rk4_on_state_derivative(params, rng):
+    """The hoisted RK4 of ``step`` is textbook RK4 on ``state_derivative`` (eqs. 4-5)."""
+    for _ in range(20):
+        x = rng.normal(size=12)
+        u = rng.normal(size=4) + [params.m * params.g, 0, 0, 0]
+        f_ext = rng.normal(size=3)
+        dt, substeps = 0.1, int(rng.integers(1, 5))
+        h = dt / substeps
+        s = x.copy()
+        for _ in range(substeps):
+            k1 = state_derivative(s, u, params, f_ext)
+            k2 = state_derivative(s + 0.5 * h * k1, u, params, f_ext)
+            k3 = state_derivative(s + 0.5 * h * k2, u, params, f_ext)
+            k4 = state_derivative(s + h * k3, u, params, f_ext)
+            s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.testing.assert_allclose(
+            step(x, u, params, dt, substeps, f_ext), s, rtol=1e-13, atol=1e-13
+        )

@@ -185,3 +185,46 @@ def test_invalid_state_and_target():
         mpc.solve(np.zeros(12), np.array([0, np.inf, 0]))
     with pytest.raises(ValueError, match="solver"):
         MpcOptions(solver="cplex")
+
+
+def test_dot_in_row_blocks_equals_matmul(rng):
+    """The blockwise product used to keep BLAS calls single-threaded is the plain product."""
+    from quad_mpc_ros.core.mpc import _dot
+
+    shapes = [((360, 120), (120,)), ((360, 120), (120, 12)), ((120, 360), (360, 120)),
+              ((5, 3), (3,)), ((1, 20000), (20000, 2))]
+    for shape_a, shape_b in shapes:
+        a, b = rng.normal(size=shape_a), rng.normal(size=shape_b)
+        np.testing.assert_allclose(_dot(a, b), a @ b, rtol=1e-12, atol=1e-10)
+    a = rng.normal(size=(360, 120))
+    np.testing.assert_allclose(_dot(a.T, a), a.T @ a, rtol=1e-12, atol=1e-10)  # strided view
+
+
+@pytest.mark.parametrize(
+    "weights", [(PAPER_LEARNED.q, PAPER_LEARNED.r), (AGGRESSIVE_Q, AGGRESSIVE_R)]
+)
+def test_closed_form_step_equals_general_formulas(params, rng, weights):
+    """Closed-form steps use precomposed maps; they must equal the formulas applied to G."""
+    mpc = MPC(params, *weights)
+    prob = mpc._prob
+    checked = 0
+    for _ in range(40):
+        x = hover_state(rng.uniform(-0.2, 0.2, size=3))
+        x[6:9] = rng.normal(scale=0.05, size=3)
+        sol = mpc.solve(x)
+        if sol.method != "closed_form":
+            continue
+        checked += 1
+        dx0 = mpc.error_state(x, np.zeros(4))
+        g = prob.m_unc @ dx0
+        assert mpc._feasible(prob, dx0, g)
+        np.testing.assert_allclose(sol.g.ravel(), g, rtol=1e-9, atol=1e-12)
+        du = prob.ux @ dx0 + prob.ug @ g
+        np.testing.assert_allclose(
+            sol.predicted_inputs, mpc.ue + du.reshape(-1, 4), rtol=1e-9, atol=1e-9
+        )
+        np.testing.assert_allclose(sol.predicted_states.ravel(), prob.sx @ dx0 + prob.sg @ g,
+                                   rtol=1e-9, atol=1e-9)
+        cost = 0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0
+        assert sol.cost == pytest.approx(cost, rel=1e-9, abs=1e-12)
+    assert checked > 10

@@ -13,7 +13,7 @@ def register(subparsers) -> None:
     p.add_argument("--weights", default="paper-learned",
                    help="paper-learned, trial-and-error, or a weights YAML file")
     p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
-    p.add_argument("--solver", default="osqp", choices=["osqp", "daqp"], help="QP back-end")
+    p.add_argument("--solver", default="daqp", choices=["daqp", "osqp"], help="QP back-end")
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=run)
 

@@ -96,14 +96,23 @@ class EpisodeResult:
         return float(self.tracking_error[-1])
 
 
-def _diverged(x: np.ndarray, target: np.ndarray, bounds: DivergenceBounds) -> bool:
-    if not np.all(np.isfinite(x)):
+def _position_error(x: np.ndarray, target: np.ndarray) -> float:
+    """e = ||xi - xi_target|| (m) for state x (12,) and target (4,) (inf/nan propagate)."""
+    return math.hypot(x[0] - target[0], x[1] - target[1], x[2] - target[2])
+
+
+def _diverged(
+    x: np.ndarray, target: np.ndarray, bounds: DivergenceBounds, error: float | None = None
+) -> bool:
+    """Divergence test of the module doc; ``error``: the position error if already known."""
+    if not np.isfinite(x).all():
         return True
+    e = _position_error(x, target) if error is None else error
     return bool(
-        np.linalg.norm(x[0:3] - target[0:3]) > bounds.position_error
+        e > bounds.position_error
         or abs(x[3]) > bounds.angle
         or abs(x[4]) > bounds.angle
-        or np.max(np.abs(x[9:12])) > bounds.rate
+        or max(abs(x[9]), abs(x[10]), abs(x[11])) > bounds.rate
     )
 
 
@@ -190,9 +199,9 @@ def run_episode(
         states[k + 1] = x
         targets[k + 1] = target_fn((k + 1) * dt)
         done = k + 1
-        e = float(np.linalg.norm(x[0:3] - targets[k + 1][0:3]))
+        e = float(_position_error(x, targets[k + 1]))
         err[k] = e if math.isfinite(e) else math.inf
-        if _diverged(x, targets[k + 1], bounds):
+        if _diverged(x, targets[k + 1], bounds, e):
             diverged = True
             break
     sl = slice(0, done)

@@ -39,12 +39,34 @@ RATE_IDX = (9, 10, 11)
 BOUNDED_IDX = ANGLE_IDX + RATE_IDX
 
 
+#: OpenBLAS runs a matrix product on several threads above m k n = 65536 *
+#: GEMM_MULTITHREAD_THRESHOLD (default 4): blocks of the set-up products stay below that.
+_BLAS_SERIAL_MNK = 250_000
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` for a (m, k) and b (k,) or (k, n); matrix products run in row blocks small
+    enough that a threaded BLAS computes each block on the calling thread.
+
+    The set-up products here are at most 4N x 12N x 4N: for them a threaded BLAS mostly waits
+    for a free core (measured ~30x slower than one thread on a loaded 2-core machine).
+    Matrix-vector products are passed through (measured no slower threaded at these sizes).
+    """
+    if b.ndim == 1:
+        return a @ b
+    m, k = a.shape
+    rows = max(1, _BLAS_SERIAL_MNK // max(k * b.shape[1], 1))
+    if rows >= m:
+        return a @ b
+    return np.concatenate([a[i:i + rows] @ b for i in range(0, m, rows)])
+
+
 @dataclass(frozen=True)
 class MpcOptions:
     """Solver and formulation options.
 
     discretization: "euler" (paper eq. 7) or "zoh".
-    solver: QP back-end, "osqp" (default) or "daqp" (see ``quad_mpc_ros.core.qp``).
+    solver: QP back-end, "daqp" (default: see bench/RESULTS.md) or "osqp" (``core.qp``).
     qp: back-end settings.
     soft_penalty_linear / soft_penalty_quadratic: exact-penalty weights on state-bound slacks.
     dare_epsilon: regularisation of R_i in the DARE only (SPEC 5).
@@ -52,7 +74,7 @@ class MpcOptions:
     """
 
     discretization: str = "euler"
-    solver: str = "osqp"
+    solver: str = "daqp"
     qp: QpSettings = QpSettings()
     soft_penalty_linear: float = 1e5
     soft_penalty_quadratic: float = 1e2
@@ -207,12 +229,16 @@ class MPC:
         qsg[-nx:] += p @ sg[-nx:]
         qsx[-nx:] += p @ sx[-nx:]
         rug, rux = r_rows * ug, r_rows * ux  # Rbar Ug, Rbar Ux
-        h = 2.0 * (sg.T @ qsg + ug.T @ rug)
+        h = 2.0 * (_dot(sg.T, qsg) + _dot(ug.T, rug))
         h = 0.5 * (h + h.T)
-        f = 2.0 * (sg.T @ qsx + ug.T @ rux)
+        f = 2.0 * (_dot(sg.T, qsx) + _dot(ug.T, rux))
         w = sx.T @ qsx + ux.T @ rux
-        chol = scipy.linalg.cho_factor(h)
-        m_unc = -scipy.linalg.cho_solve(chol, f)
+        # G* = -H^-1 F dX0 by Cholesky, H = L L', and two triangular solves (measured faster
+        # than scipy's cho_solve / potrs with a threaded OpenBLAS on a busy machine)
+        chol = np.linalg.cholesky(h)
+        m_unc = -scipy.linalg.solve_triangular(
+            chol.T, scipy.linalg.solve_triangular(chol, f, lower=True), lower=False
+        )
         lim = self.params.limits
         rows = np.array([i * nx + j for i in range(n) for j in BOUNDED_IDX])
         # A predicted quantity the perturbations cannot influence (the angles at k = 1 depend
@@ -226,9 +252,9 @@ class MPC:
         cs, csx = sg[sel, :], sx[sel, :]
         # Closed form (fast path): with G = M dX0 every quantity of the step is linear in dX0,
         # so the maps are composed once here and a step costs two small products.
-        cf_check = np.vstack([m_unc, cu @ m_unc + cux, cs @ m_unc + csx])
-        cf_plan = np.vstack([ux + ug @ m_unc, sx + sg @ m_unc])
-        cf_cost = 0.5 * (m_unc.T @ (h @ m_unc)) + f.T @ m_unc + w  # J(M dX0) = dX0' C dX0
+        cf_check = np.vstack([m_unc, cu @ m_unc + cux, _dot(cs, m_unc) + csx])
+        cf_plan = np.vstack([ux + _dot(ug, m_unc), sx + _dot(sg, m_unc)])
+        cf_cost = 0.5 * (m_unc.T @ _dot(h, m_unc)) + f.T @ m_unc + w  # J(M dX0) = dX0' C dX0
         prob = _Problem(
             k=k, p=p, sx=sx, sg=sg, ux=ux, ug=ug, h=h, f=f, w=w, m_unc=m_unc,
             cu=cu, cux=cux, cs=cs, csx=csx, bound=bound,
@@ -282,14 +308,14 @@ class MPC:
         x = np.asarray(x, dtype=float)
         if x.shape != (12,):
             raise ValueError(f"x must have shape (12,), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise ValueError(f"x must be finite, got {x.tolist()}")
         target = np.asarray(target, dtype=float)
         if target.shape == (3,):
             target = np.append(target, 0.0)
         if target.shape != (4,):
             raise ValueError(f"target must have shape (3,) or (4,), got {target.shape}")
-        if not np.all(np.isfinite(target)):
+        if not np.isfinite(target).all():
             raise ValueError(f"target must be finite, got {target.tolist()}")
         return x, target
 
@@ -390,7 +416,7 @@ class MPC:
         du = prob.ux @ dx0 + prob.ug @ g if plan is None else plan[:n4]
         u = self.ue + du[:4]
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             return self._fallback(dx0, target, "non-finite input", iters, t0)
         self._prev_g = g
         if plan is None:

@@ -3,8 +3,11 @@
 Each back-end is set up once with H and A (which depend only on the weights) and then solved
 repeatedly with new q, lo, hi and an optional warm start, as the MPC needs every step.
 
-- ``osqp`` (default): OSQP, operator splitting, with solution polishing for an exact active set.
-- ``daqp``: DAQP, a dual active-set solver for small dense QPs (optional dependency).
+- ``daqp`` (default): DAQP, a dual active-set solver for small dense QPs; exact active set,
+  warm-started from the previous one. On this problem it is about 26x faster than OSQP per QP
+  step with the same answers (``make bench``, bench/RESULTS.md).
+- ``osqp``: OSQP, operator splitting, with solution polishing for an exact active set (SPEC 5's
+  default; stops at its 1e-4 tolerance when polishing fails).
 """
 from __future__ import annotations
 
@@ -92,7 +95,7 @@ class DaqpBackend:
     def __init__(self, h: np.ndarray, a: np.ndarray, settings: QpSettings = QpSettings()) -> None:
         try:
             import daqp
-        except ImportError as exc:  # optional dependency
+        except ImportError as exc:  # pinned in requirements.txt; a ROS install may lack it
             raise ValueError("solver 'daqp' needs the daqp package (pip install daqp)") from exc
         self._h = np.ascontiguousarray(h, dtype=float)
         self._a = np.ascontiguousarray(a, dtype=float)

@@ -9,7 +9,9 @@ The result holds every cost in call order and the best-cost-so-far trace.
 
 - ``fala``: the paper's FALA (:class:`~quad_mpc_ros.core.fala.FALA`, default
   :class:`~quad_mpc_ros.core.fala.FalaConfig`: actions 1, 2, ..., 512, lambda = 0.01, Rb = 20),
-  one sample/update per evaluation; returns the best sample seen (it rarely converges in B).
+  one sample/update per evaluation; returns the best sample seen. If it converges before B,
+  the rest of the budget is spent sampling the converged automata (no further updates).
+- ``fala-spec``: the same with SPEC 8's eq. 15 reading (``reinforcement="spec"``).
 - ``random``: each weight drawn uniformly from the same 10-value grid 2^0 .. 2^9.
 - ``cmaes``: CMA-ES (``cma`` package) on the 16 log2-weights, bounds [0, 9] (the grid's range),
   start 4.5 (the middle), sigma0 = 2.25 (a quarter of the range); weights 2^x, continuous.
@@ -19,6 +21,7 @@ The result holds every cost in call order and the best-cost-so-far trace.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -190,8 +193,15 @@ def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
     return _run("tpe", body, evaluate, budget, seed)
 
 
+def fala_spec_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
+    """FALA with SPEC 8's eq. 15 reading (``reinforcement="spec"``), otherwise paper settings."""
+    res = fala_tuner(evaluate, budget, seed, FalaConfig(reinforcement="spec"))
+    return dataclasses.replace(res, name="fala-spec")
+
+
 TUNERS: dict[str, Callable[..., TunerResult]] = {
     "fala": fala_tuner,
+    "fala-spec": fala_spec_tuner,
     "random": random_tuner,
     "cmaes": cmaes_tuner,
     "tpe": tpe_tuner,
@@ -201,7 +211,8 @@ TUNERS: dict[str, Callable[..., TunerResult]] = {
 def available_tuners() -> list[str]:
     """Tuner names whose dependencies import (``tpe`` needs optuna, ``cmaes`` needs cma)."""
     names = []
-    for name, module in (("fala", None), ("random", None), ("cmaes", "cma"), ("tpe", "optuna")):
+    for name, module in (("fala", None), ("fala-spec", None), ("random", None), ("cmaes", "cma"),
+                         ("tpe", "optuna")):
         if module is not None:
             try:
                 __import__(module)
