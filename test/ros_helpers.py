@@ -6,10 +6,11 @@ Every test gets its own isolated ROS graph:
   parallel processes — other pytest runs on the same machine included — never share a domain;
   ids stay within 1..101, the range Fast DDS supports;
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so nothing leaves the machine;
-- a Fast DDS default profile (``FASTDDS_DEFAULT_PROFILES_FILE``, unless one is set already)
-  that sends 30 initial participant announcements 0.1 s apart instead of 5: a process that
-  starts after another's few initial announcements is otherwise often found only at the
-  periodic announcement, ~3.3 s later (measured here: 0.45 s vs 0.5-3.3 s at random);
+- a Fast DDS default profile (``FASTRTPS_DEFAULT_PROFILES_FILE``, unless one is set already)
+  with 30 initial participant announcements 0.1 s apart (instead of 5) and a 0.5 s periodic
+  announcement (instead of 3 s): with the defaults, a process starting next to another was
+  found at random after 0.4 s or only at the next periodic announcement, 3.3 s later; and
+  a 0.1 s writer heartbeat (instead of 3 s), so ``wait_for_all_acked`` returns promptly;
 - ``AMENT_PREFIX_PATH`` covering the virtualenv (PyPI wheels), see ``quad_mpc_ros.ros_env``.
 
 Typical use (the ``ros`` fixture gives a :class:`RosTestEnv`)::
@@ -49,7 +50,7 @@ import pytest
 
 DOMAIN_MIN, DOMAIN_MAX = 1, 101
 LOCK_DIR = Path(tempfile.gettempdir()) / "quad_mpc_ros_ros_domains"
-FASTDDS_PROFILE_ENV = "FASTDDS_DEFAULT_PROFILES_FILE"
+FASTDDS_PROFILE_ENVS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")  # 2.x, 3.x
 FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="quad_mpc_ros_tests" is_default_profile="true">
@@ -60,10 +61,16 @@ FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
             <count>30</count>
             <period><nanosec>100000000</nanosec></period>
           </initialAnnouncements>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
         </discovery_config>
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="quad_mpc_ros_tests_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 _counter = itertools.count()
@@ -78,6 +85,13 @@ def fastdds_profile() -> Path:
         tmp.write_text(FASTDDS_PROFILE)
         os.replace(tmp, path)
     return path
+
+
+def set_fastdds_profile(env) -> None:
+    """Point ``env`` (a dict or ``os.environ``) at the test profile unless it names one."""
+    if not any(env.get(name) for name in FASTDDS_PROFILE_ENVS):
+        for name in FASTDDS_PROFILE_ENVS:
+            env[name] = str(fastdds_profile())
 
 
 def ament_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -274,7 +288,7 @@ class RosTestEnv:
             RCUTILS_COLORIZED_OUTPUT="0",
         )
         self.env.pop("ROS_LOCALHOST_ONLY", None)
-        self.env.setdefault(FASTDDS_PROFILE_ENV, str(fastdds_profile()))
+        set_fastdds_profile(self.env)
         self.processes: list[NodeProcess] = []
         self._context = None
         self._executor = None
@@ -332,7 +346,7 @@ class RosTestEnv:
         from rclpy.signals import SignalHandlerOptions
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ.setdefault(FASTDDS_PROFILE_ENV, str(fastdds_profile()))
+        set_fastdds_profile(os.environ)
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self._context = rclpy.Context()
         rclpy.init(

@@ -21,14 +21,21 @@ INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as nanoseconds
 
 # rmw enum values (rmw/types.h, rclpy.qos policies use the same numbers)
 HISTORY = {"system_default": 0, "keep_last": 1, "keep_all": 2, "unknown": 3}
-RELIABILITY = {"system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3, "best_available": 4}
-DURABILITY = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3, "best_available": 4}
+RELIABILITY = {
+    "system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3, "best_available": 4,
+}
+DURABILITY = {
+    "system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3, "best_available": 4,
+}
 LIVELINESS = {
     "system_default": 0, "automatic": 1, "manual_by_node": 2, "manual_by_topic": 3, "unknown": 4,
     "best_available": 5,
 }
 _POLICIES = {
-    "history": HISTORY, "reliability": RELIABILITY, "durability": DURABILITY, "liveliness": LIVELINESS,
+    "history": HISTORY,
+    "reliability": RELIABILITY,
+    "durability": DURABILITY,
+    "liveliness": LIVELINESS,
 }
 _DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
 
@@ -135,7 +142,8 @@ def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
         prof["depth"] = int(item.get("depth", 0) or 0)
         for name in _DURATIONS:
             prof[f"{name}_ns"] = duration_from_yaml(item.get(name, INFINITE_NS))
-        prof["avoid_ros_namespace_conventions"] = bool(item.get("avoid_ros_namespace_conventions", False))
+        avoid = item.get("avoid_ros_namespace_conventions", False)
+        prof["avoid_ros_namespace_conventions"] = bool(avoid)
         out.append(prof)
     return out
 

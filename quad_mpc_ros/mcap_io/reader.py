@@ -174,7 +174,8 @@ def scan_records(stream: io.BufferedReader, status: ScanStatus) -> Iterator[Mcap
                 if status.complete:
                     status.valid_end = offset + len(MAGIC)
                 else:
-                    status.problem = f"footer at byte {offset - _RECORD_PREFIX - length} not followed by magic"
+                    start = offset - _RECORD_PREFIX - length
+                    status.problem = f"footer at byte {start} not followed by the closing magic"
                 return
             yield record
 

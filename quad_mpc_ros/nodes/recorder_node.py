@@ -16,11 +16,15 @@ SIGINT / SIGTERM close the file cleanly (summary, statistics); after SIGKILL,
 ``chunk_interval`` seconds are lost).
 
 Parameters (all read once at start):
-  output (string, ``runs/<YYYYmmdd-HHMMSS>.mcap``), topics (string[], all), exclude (string[]):
-  exact names or ``fnmatch`` patterns (``/fala/*``), relative names resolved in the node's
-  namespace; include_hidden (bool, false), discovery_period (s, 0.5), qos_depth (int, 1000; the burst a subscription buffers),
-  chunk_size (bytes, 1048576), chunk_interval (s, 1.0), compression (zstd|lz4|none),
-  fsync (bool, false), status_period (s, 10.0; 0 = off).
+  output (string, ``runs/<YYYYmmdd-HHMMSS>.mcap`` relative to the working directory)
+  topics (string[], all), exclude (string[], none): exact names or ``fnmatch`` patterns
+      (``/fala/*``); relative names are resolved in the node's namespace
+  include_hidden (bool, false): also record hidden topics (a ``_`` name token)
+  discovery_period (s, 0.5)
+  qos_depth (int, 1000): keep-last depth of the subscriptions, i.e. the burst they buffer
+  chunk_size (bytes, 1048576), chunk_interval (s, 1.0): chunk bounds (see mcap_io.writer)
+  compression (zstd | lz4 | none, zstd), fsync (bool, false)
+  status_period (s, 10.0; 0 = off): period of the progress log line
 """
 from __future__ import annotations
 

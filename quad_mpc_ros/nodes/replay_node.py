@@ -242,6 +242,10 @@ class ReplayNode(Node):
             self._count += info.message_count
             if target != topic:
                 self.get_logger().info(f"remapping {topic} -> {target}")
+        if not self._pubs:
+            self.get_logger().warning(
+                f"nothing to replay: no recorded topic of {sorted(self._reader.topics)} is selected"
+            )
         if s.publish_clock:
             from rosgraph_msgs.msg import Clock
 
