@@ -8,11 +8,12 @@ STAMP := $(VENV)/.installed-stamp
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml tools/install_ros_layout.sh
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r requirements.txt -r requirements-test.txt
 	$(PY) -m pip install -q --no-deps -e .
+	sh tools/install_ros_layout.sh $(VENV)
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -21,8 +22,11 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow
 
+# The paper scenario through plant_node + mpc_node + recorder_node in lockstep, then the
+# paper's figures again from the MCAP log alone.
 demo: $(STAMP)
-	$(VENV)/bin/quad-mpc simulate --weights paper-learned --out runs/demo
+	$(VENV)/bin/quad-mpc demo --out runs/demo
+	$(VENV)/bin/quad-mpc report runs/demo/flight.mcap --out runs/demo/report
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py

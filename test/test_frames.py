@@ -12,11 +12,6 @@ from quad_mpc_ros.core.dynamics import state_derivative
 from quad_mpc_ros.core.params import QuadParams
 
 
-@pytest.fixture
-def rng() -> np.random.Generator:
-    return np.random.default_rng(1234)
-
-
 def _random_euler(rng: np.random.Generator, n: int = 50) -> np.ndarray:
     """(n, 3) ZYX angles away from gimbal lock: phi, psi in (-pi, pi), theta in (-1.4, 1.4)."""
     e = rng.uniform(-math.pi, math.pi, size=(n, 3))

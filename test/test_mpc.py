@@ -228,3 +228,17 @@ def test_closed_form_step_equals_general_formulas(params, rng, weights):
         cost = 0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0
         assert sol.cost == pytest.approx(cost, rel=1e-9, abs=1e-12)
     assert checked > 10
+
+
+def test_reset_equals_a_fresh_mpc(paper_start):
+    x = paper_start.copy()
+    used = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R)
+    for _ in range(5):  # leave a warm start and an active set behind
+        used.solve(x)
+        x[0:3] *= 0.9
+    used.reset()
+    fresh = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R)
+    a, b = used.solve(paper_start), fresh.solve(paper_start)
+    assert a.method == b.method == "qp"
+    np.testing.assert_array_equal(a.u, b.u)
+    assert a.iterations == b.iterations

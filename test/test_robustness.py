@@ -62,6 +62,11 @@ def test_violations_counted_on_true_states(episode):
     assert m.max_violation == pytest.approx(0.4)
     assert m.max_angle == pytest.approx(lim.angle_max + 0.05)
     assert m.cost == episode.cost and m.fallbacks == episode.solver_failures
+    states[7, 4] = lim.angle_max + 0.005  # within the default tolerance of 0.01: not counted
+    m2 = episode_metrics(dataclasses.replace(episode, states=states))
+    assert m2.violation_steps == 2
+    m3 = episode_metrics(dataclasses.replace(episode, states=states), violation_tol=0.0)
+    assert m3.violation_steps == 3
 
 
 def test_evaluate_weights_and_summary():
@@ -91,8 +96,7 @@ def test_robustness_command_small_run(tmp_path):
     assert rc == 0
     doc = json.loads((out / "robustness.json").read_text())
     assert doc["n_scenarios"] == 2
-    assert [s["weights"] for s in doc["summary"]] == ["trial-and-error", "paper-learned",
-                                                       str(yaml_path)]
+    assert [s["weights"] for s in doc["summary"]] == ["trial-and-error", "paper-learned", "mine"]
     for s in doc["summary"]:
         eps = [e for e in doc["episodes"] if e["weights"] == s["weights"]]
         assert len(eps) == 2
@@ -102,6 +106,17 @@ def test_robustness_command_small_run(tmp_path):
         assert len(list(csv.DictReader(fh))) == 6
     assert len((out / "robustness.md").read_text().splitlines()) == 2 + 2 + 3
     assert (out / "robustness.png").stat().st_size > 0
+
+
+def test_robustness_command_colliding_stems_use_paths(tmp_path):
+    a = save_weights(PAPER_LEARNED, tmp_path / "a" / "learned.yaml")
+    b = save_weights(TRIAL_AND_ERROR, tmp_path / "b" / "learned.yaml")
+    out = tmp_path / "rob"
+    assert cli_main(["robustness", "--weights", str(a), str(b), "--scenarios", "smoke",
+                     "--limit", "1", "--out", str(out), "--no-plots"]) == 0
+    doc = json.loads((out / "robustness.json").read_text())
+    assert [s["weights"] for s in doc["summary"]] == [str(a), str(b)]
+    assert doc["weights"][str(b)]["r"] == TRIAL_AND_ERROR.r.tolist()
 
 
 def test_robustness_command_bad_input(tmp_path):

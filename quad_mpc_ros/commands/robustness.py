@@ -5,7 +5,8 @@ Example::
     quad-mpc robustness --weights trial-and-error paper-learned runs/tune/learned_weights.yaml \\
         --scenarios held-out --out runs/robustness
 
-Weights are names (``paper-learned``, ``trial-and-error``) or ROS parameter YAML files. For each
+Weights are names (``paper-learned``, ``trial-and-error``) or ROS parameter YAML files (shown by
+their file stem, or by their path when two stems collide). For each
 weight set and scenario (:mod:`quad_mpc_ros.core.robustness`): eq. 14 cost, success (reaches and
 holds within --radius m of the target for the last --hold-time s), max angle, operating-limit
 violations on the true plant, solver fallbacks. Writes in ``--out``: ``robustness.md`` and
@@ -35,6 +36,8 @@ def register(subparsers) -> None:
     p.add_argument("--radius", type=float, default=0.2, help="success radius in m (0.2)")
     p.add_argument("--hold-time", type=float, default=2.0,
                    help="success: within --radius for the last this many seconds (2)")
+    p.add_argument("--violation-tol", type=float, default=0.01,
+                   help="count a limit violation only beyond this excess, rad or rad/s (0.01)")
     p.add_argument("--limit", type=int, default=None, help="use only the first N scenarios")
     p.add_argument("--no-plots", action="store_true", help="do not write robustness.png")
     p.set_defaults(func=run)
@@ -83,17 +86,18 @@ def run(args: argparse.Namespace) -> int:
         if args.limit < 1:
             raise ValueError(f"--limit must be >= 1, got {args.limit}")
         scenarios = scenarios[: args.limit]
-    sets = []
-    for spec in args.weights:
-        ws = resolve_weights(spec)
-        name = ws.name
-        if Path(spec).is_file():  # file stems like learned_weights are ambiguous: use the path
-            name = spec
-        sets.append(WeightSet(name, ws.q, ws.r))
-    if len({w.name for w in sets}) != len(sets):
+    if len(set(args.weights)) != len(args.weights):
         raise ValueError("--weights: each weight set must be given once")
-    per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius,
-                                     hold_time=args.hold_time) for ws in sets}
+    loaded = [resolve_weights(spec) for spec in args.weights]
+    names = [ws.name for ws in loaded]  # set name, or the file's stem
+    sets = [  # stems that collide (e.g. two learned_weights.yaml) are replaced by the paths
+        WeightSet(spec if names.count(ws.name) > 1 else ws.name, ws.q, ws.r)
+        for spec, ws in zip(args.weights, loaded)
+    ]
+    if not args.violation_tol >= 0:
+        raise ValueError(f"--violation-tol must be >= 0, got {args.violation_tol}")
+    per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius, hold_time=args.hold_time,
+                                     violation_tol=args.violation_tol) for ws in sets}
     summaries = [summarise_metrics(rows) for rows in per.values()]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -102,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     table = markdown_table(summaries)
     atomic_write_text(out / "robustness.md", header + table)
     doc = {"scenarios": args.scenarios, "n_scenarios": len(scenarios), "radius": args.radius,
-           "hold_time": args.hold_time,
+           "hold_time": args.hold_time, "violation_tol": args.violation_tol,
            "weights": {ws.name: {"q": ws.q.tolist(), "r": ws.r.tolist()} for ws in sets},
            "summary": summaries,
            "episodes": [m.to_dict() for rows in per.values() for m in rows]}

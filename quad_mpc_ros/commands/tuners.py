@@ -1,4 +1,4 @@
-"""``quad-mpc tuners``: compare weight tuners at equal episode budgets (FALA, random, CMA-ES, TPE).
+"""``quad-mpc tuners``: compare weight tuners at equal budgets (FALA, random, CMA-ES, TPE).
 
 Example::
 
@@ -32,7 +32,7 @@ def register(subparsers) -> None:
                    help="suite of config/scenarios.yaml to average the cost over "
                    "(default: the paper's single scenario)")
     p.add_argument("--tuners", nargs="+", default=None,
-                   help="tuners to run (default: all available of fala random cmaes tpe)")
+                   help="tuners to run (default: all available of fala fala-spec random cmaes tpe)")
     p.add_argument("--steps", type=int, default=150,
                    help="episode length Nt for the paper scenario (default 150)")
     p.add_argument("--workers", type=int, default=1,

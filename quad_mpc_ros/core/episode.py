@@ -36,6 +36,11 @@ def hover_state(position: tuple[float, float, float] | np.ndarray, yaw: float = 
     return x
 
 
+def _position_error(x: np.ndarray, target: np.ndarray) -> float:
+    """e = ||xi - xi_target|| (m) for state x (12,) and target (4,) (inf/nan propagate)."""
+    return math.hypot(x[0] - target[0], x[1] - target[1], x[2] - target[2])
+
+
 @dataclass(frozen=True)
 class DivergenceBounds:
     """Bounds beyond which an episode counts as diverged (SPEC 7 choice).
@@ -46,6 +51,22 @@ class DivergenceBounds:
     position_error: float = 50.0
     angle: float = math.pi / 2
     rate: float = 50.0
+
+    def exceeded(self, x: np.ndarray, target: np.ndarray, error: float | None = None) -> bool:
+        """Whether state x (12,) has diverged from target (>= 3,) position (m) (module doc).
+
+        ``error``: the position error (m) if already known.
+        """
+        if not np.isfinite(x).all():
+            return True
+        e = _position_error(x, target) if error is None else error
+        return bool(
+            not math.isfinite(e)
+            or e > self.position_error
+            or abs(x[3]) > self.angle
+            or abs(x[4]) > self.angle
+            or max(abs(x[9]), abs(x[10]), abs(x[11])) > self.rate
+        )
 
     def penalty(self, steps: int) -> float:
         """Cost assigned to a diverged episode of ``steps`` steps: steps * position_error^2."""
@@ -96,24 +117,6 @@ class EpisodeResult:
         return float(self.tracking_error[-1])
 
 
-def _position_error(x: np.ndarray, target: np.ndarray) -> float:
-    """e = ||xi - xi_target|| (m) for state x (12,) and target (4,) (inf/nan propagate)."""
-    return math.hypot(x[0] - target[0], x[1] - target[1], x[2] - target[2])
-
-
-def _diverged(
-    x: np.ndarray, target: np.ndarray, bounds: DivergenceBounds, error: float | None = None
-) -> bool:
-    """Divergence test of the module doc; ``error``: the position error if already known."""
-    if not np.isfinite(x).all():
-        return True
-    e = _position_error(x, target) if error is None else error
-    return bool(
-        e > bounds.position_error
-        or abs(x[3]) > bounds.angle
-        or abs(x[4]) > bounds.angle
-        or max(abs(x[9]), abs(x[10]), abs(x[11])) > bounds.rate
-    )
 
 
 def _as_target_fn(target) -> Callable[[float], np.ndarray]:
@@ -201,7 +204,7 @@ def run_episode(
         done = k + 1
         e = float(_position_error(x, targets[k + 1]))
         err[k] = e if math.isfinite(e) else math.inf
-        if _diverged(x, targets[k + 1], bounds, e):
+        if bounds.exceeded(x, targets[k + 1], e):
             diverged = True
             break
     sl = slice(0, done)

@@ -236,9 +236,14 @@ class FALA:
         w = self._actions[idx]
         return w[: self.config.n_q].copy(), w[self.config.n_q :].copy()
 
-    def most_probable_indices(self) -> np.ndarray:
-        """(Nr,) index of each automaton's most probable action (lowest index on ties)."""
-        return np.argmax(self._p, axis=1)
+    def most_probable_indices(self, tie_tolerance: float = 1e-9) -> np.ndarray:
+        """(Nr,) index of each automaton's most probable action.
+
+        Probabilities within ``tie_tolerance`` of the maximum count as tied and the lowest index
+        wins, so runs whose costs differ only by rounding (ROS vs offline) learn the same set.
+        """
+        p = self._p
+        return np.argmax(p >= p.max(axis=1, keepdims=True) - tie_tolerance, axis=1)
 
     def most_probable(self) -> tuple[np.ndarray, np.ndarray]:
         """The learned weights: each automaton's most probable action, as (q, r)."""

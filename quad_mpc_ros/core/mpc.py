@@ -188,6 +188,16 @@ class MPC:
         self.q, self.r = q, r
         self._prev_g = None
 
+    def reset(self) -> None:
+        """Forget the previous plan and the QP back-ends' state (warm start, active set).
+
+        The next solve behaves exactly as the first solve of a new MPC with the same weights,
+        without rebuilding the condensed matrices (use at the start of a new episode).
+        """
+        self._prev_g = None
+        self._prob.hard = None
+        self._prob.soft = None
+
     @property
     def gain(self) -> np.ndarray:
         """(4, 12) stabilising gain Kcl of the current weight set."""

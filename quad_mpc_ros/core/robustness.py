@@ -8,14 +8,16 @@ Per episode (:func:`episode_metrics`), on the *true* plant states:
   i.e. the last round(hold_time / T) steps) — "reaches and holds";
 - ``max_angle``: max |phi|, |theta| over the episode (rad);
 - ``violation_steps``: steps t = 1..T whose state exceeds an operating limit of eq. 12
-  (|phi| or |theta| > angle_max, or an Euler rate > rate_max); ``max_violation``: the largest
-  excess over the limit (rad or rad/s, 0 if none);
+  (|phi| or |theta| > angle_max, or an Euler rate > rate_max) by more than ``violation_tol``
+  (default 0.01 rad or rad/s: the MPC's state bounds are soft, and overshoots of a few 1e-4
+  from the plant/model linearisation gap are not counted); ``max_violation``: the largest
+  excess over the limit (rad or rad/s, 0 if none, tolerance not subtracted);
 - ``fallbacks``: MPC steps that fell back to the clipped stabilising law; ``qp_steps``: steps
   that needed the iterative QP.
 
 :func:`summarise_metrics` aggregates per weight set: cost mean / median / p90 / max, success
 rate, diverged count, median and max of the per-episode max angle, fraction of episodes with a
-violation, mean violating steps, total fallbacks.
+violation, mean violating steps, largest violation, total fallbacks.
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ from .weights import WeightSet
 
 SUCCESS_RADIUS = 0.2  # m
 HOLD_TIME = 2.0  # s
+VIOLATION_TOL = 0.01  # rad, rad/s
 
 
 @dataclass(frozen=True)
@@ -72,8 +75,11 @@ def holds(result: EpisodeResult, dt: float, radius: float = SUCCESS_RADIUS,
 
 def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
                     weights: str = "", scenario: str = "", radius: float = SUCCESS_RADIUS,
-                    hold_time: float = HOLD_TIME) -> EpisodeMetrics:
+                    hold_time: float = HOLD_TIME,
+                    violation_tol: float = VIOLATION_TOL) -> EpisodeMetrics:
     """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12)."""
+    if not violation_tol >= 0:
+        raise ValueError(f"violation_tol must be >= 0, got {violation_tol!r}")
     lim = params.limits
     s = result.states[1:]
     ang = np.abs(s[:, 3:5]) if len(s) else np.zeros((0, 2))
@@ -90,7 +96,7 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
         success=holds(result, params.dt, radius, hold_time),
         final_error=float(result.final_position_error),
         max_angle=float(np.max(all_ang)) if np.all(np.isfinite(all_ang)) else math.inf,
-        violation_steps=int(np.sum(per_step > 0)),
+        violation_steps=int(np.sum(per_step > violation_tol)),
         max_violation=float(max(0.0, per_step.max())) if len(per_step) else 0.0,
         fallbacks=int(result.solver_failures),
         qp_steps=int(sum(m == "qp" for m in result.methods)),
@@ -99,14 +105,15 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
 
 def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
                      params: QuadParams = QuadParams(), radius: float = SUCCESS_RADIUS,
-                     hold_time: float = HOLD_TIME) -> list[EpisodeMetrics]:
+                     hold_time: float = HOLD_TIME,
+                     violation_tol: float = VIOLATION_TOL) -> list[EpisodeMetrics]:
     """Fly every scenario with ``ws`` (one reused nominal MPC); one metrics row per scenario."""
     if not scenarios:
         raise ValueError("scenarios must not be empty")
     mpc = MPC(params, ws.q, ws.r)
     return [
         episode_metrics(run_scenario(ws.q, ws.r, sc, mpc=mpc, params=params), params,
-                        ws.name, sc.name, radius, hold_time)
+                        ws.name, sc.name, radius, hold_time, violation_tol)
         for sc in scenarios
     ]
 
@@ -131,6 +138,7 @@ def summarise_metrics(rows: Sequence[EpisodeMetrics]) -> dict:
         "max_angle_max": float(fin.max()) if len(fin) else None,
         "violation_episode_rate": float(np.mean([r.violation_steps > 0 for r in rows])),
         "violation_steps_mean": float(np.mean([r.violation_steps for r in rows])),
+        "max_violation": float(max(r.max_violation for r in rows)),
         "fallbacks": int(sum(r.fallbacks for r in rows)),
         "qp_steps": int(sum(r.qp_steps for r in rows)),
     }
@@ -140,7 +148,7 @@ def markdown_table(summaries: Sequence[dict]) -> str:
     """Summaries (one per weight set) as a markdown table; angles in degrees."""
     head = ["weights", "episodes", "cost mean", "cost median", "cost p90", "success",
             "diverged", "max angle median (deg)", "max angle max (deg)", "episodes w/ violation",
-            "fallbacks"]
+            "max violation", "fallbacks"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def deg(v):
@@ -151,6 +159,7 @@ def markdown_table(summaries: Sequence[dict]) -> str:
             s["weights"], str(s["episodes"]), f"{s['cost_mean']:.1f}", f"{s['cost_median']:.1f}",
             f"{s['cost_p90']:.1f}", f"{100 * s['success_rate']:.0f} %", str(s["diverged"]),
             deg(s["max_angle_median"]), deg(s["max_angle_max"]),
-            f"{100 * s['violation_episode_rate']:.0f} %", str(s["fallbacks"]),
+            f"{100 * s['violation_episode_rate']:.0f} %", f"{s['max_violation']:.3f}",
+            str(s["fallbacks"]),
         ]) + " |")
     return "\n".join(lines) + "\n"

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import fields
 from typing import Any, Callable, Sequence
 
@@ -42,7 +43,13 @@ CONTROL_QOS = QoSProfile(
 )
 #: QoS of monitoring topics (status, plans).
 MONITOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+)
+#: QoS of subscribers that must not lose a message of a whole lockstep episode even when their
+#: process lags behind the loop (tuner, demo monitor): a deep reader history.
+DEEP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
 )
 #: QoS of "latest value" topics (e.g. fala/probabilities): a late subscriber gets the last one.
 LATCHED_QOS = QoSProfile(
@@ -84,6 +91,15 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # rclpy can fail to take a message that arrives while a signal shuts the context down
+        # ("Unable to convert call argument ...", a known shutdown race under load): a clean
+        # stop if the context goes down within a second, a real error otherwise
+        deadline = time.monotonic() + 1.0
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, "close", None)
@@ -177,7 +193,9 @@ def odometry_to_state(msg: Odometry, quaternion_tolerance: float = 0.1) -> np.nd
     return frames.odometry_to_state(pos, quat, v_b, w_b)
 
 
-def u_to_wrench(u: Sequence[float], arm_length: float, stamp: Time, frame_id: str = "base_link") -> WrenchStamped:
+def u_to_wrench(
+    u: Sequence[float], arm_length: float, stamp: Time, frame_id: str = "base_link"
+) -> WrenchStamped:
     """U (4,) [U1 (N), U2 (N), U3 (N), U4 (N m)] -> body-frame geometry_msgs/WrenchStamped."""
     msg = WrenchStamped()
     msg.header.stamp = stamp
@@ -314,7 +332,8 @@ def vehicle_parameters(node, horizon: bool = False, limits: bool = True) -> Quad
         lim[f.name] = as_float(declare(node, name, float(getattr(base.limits, f.name)), "limit"), name)
     over["dt"] = as_float(declare(node, "dt", float(base.dt), "sampling time T (s)"), "dt", positive=True)
     if horizon:
-        over["horizon"] = as_int(declare(node, "horizon", int(base.horizon), "MPC horizon N (steps)"), "horizon", 1)
+        value = declare(node, "horizon", int(base.horizon), "MPC horizon N (steps)")
+        over["horizon"] = as_int(value, "horizon", 1)
     try:
         over["limits"] = Limits(**lim)
         return base.with_overrides(over)

@@ -43,7 +43,7 @@ parameter callback (length, finite, >= 0, q not all zero; the gain must exist) a
 the reason otherwise, keeping the old weights; a valid change rebuilds the QP and applies from
 the next solve. ``target`` ([x, y, z] or [x, y, z, yaw], live, not clamped; replaced by later
 setpoints and vice versa). Read-only: ``vehicle.*``, ``limits.*``, ``dt``, ``horizon``,
-``solver`` (osqp|daqp), ``discretization`` (euler|zoh), ``max_setpoint_distance`` (20 m),
+``solver`` (daqp|osqp), ``discretization`` (euler|zoh), ``max_setpoint_distance`` (20 m),
 ``odom_timeout`` (1 s), ``odom_max_position`` (1e4 m), ``odom_max_speed`` (100 m/s),
 ``odom_max_rate`` (100 rad/s), ``publish_path`` / ``publish_perturbation`` (true),
 ``world_frame`` (world), ``body_frame`` (base_link). Invalid values at start-up: one error line,
@@ -99,7 +99,7 @@ class MpcNode(Node):
         self._target = self._parse_target(
             d(self, "target", [0.0, 0.0, 0.0, 0.0], "target [x, y, z(, yaw)] (m, rad)", read_only=False)
         )
-        solver = common.as_choice(d(self, "solver", "osqp", "QP back-end"), "solver", ("osqp", "daqp"))
+        solver = common.as_choice(d(self, "solver", "daqp", "QP back-end"), "solver", ("daqp", "osqp"))
         disc = common.as_choice(
             d(self, "discretization", "euler", "euler | zoh"), "discretization", ("euler", "zoh")
         )
@@ -112,13 +112,15 @@ class MpcNode(Node):
             "odom_timeout", positive=True,
         )
         self.odom_max_position = common.as_float(
-            d(self, "odom_max_position", 1e4, "odometry position bound (m)"), "odom_max_position", positive=True
+            d(self, "odom_max_position", 1e4, "odometry position bound (m)"), "odom_max_position",
+            positive=True,
         )
         self.odom_max_speed = common.as_float(
             d(self, "odom_max_speed", 100.0, "odometry speed bound (m/s)"), "odom_max_speed", positive=True
         )
         self.odom_max_rate = common.as_float(
-            d(self, "odom_max_rate", 100.0, "odometry body-rate bound (rad/s)"), "odom_max_rate", positive=True
+            d(self, "odom_max_rate", 100.0, "odometry body-rate bound (rad/s)"), "odom_max_rate",
+            positive=True,
         )
         self.publish_path = bool(d(self, "publish_path", True, "publish mpc/predicted_path"))
         self.publish_perturbation = bool(d(self, "publish_perturbation", True, "publish mpc/perturbation"))
@@ -275,7 +277,8 @@ class MpcNode(Node):
             # (no warm start), exactly like a new offline episode
             self.episodes += 1
             if self._pending is None and not self._fresh:
-                self._pending = (self.mpc.q, self.mpc.r)
+                self.mpc.reset()
+                self._fresh = True
             self.get_logger().info(
                 "odometry time went backwards (plant reset?): new episode, warm start cleared",
                 throttle_duration_sec=2.0,

@@ -38,10 +38,11 @@ Parameters: ``mode`` (lockstep|realtime), ``dt`` (s, default T of the vehicle ta
 ``substeps`` (4), ``initial_position`` (m, [x, y, z], paper start), ``initial_yaw`` (rad, 0),
 ``command_timeout`` (wall s, 0.5), ``max_retries`` (2), ``max_steps`` (0 = unlimited),
 ``autostart`` (true; false: publish nothing until the first ``reset``, which starts the first
-episode, e.g. once every other node is connected), ``publish_clock`` (true; lockstep only), ``world_frame`` (world), ``body_frame`` (base_link),
-``vehicle.*`` (QBall 2 table defaults from QuadParams). Only ``initial_position`` and
-``initial_yaw`` can be changed at run time (they take effect on ``reset``); the rest are
-read-only. Invalid values at start-up: one error line and exit code 1.
+episode, e.g. once every other node is connected), ``publish_clock`` (true; lockstep only),
+``world_frame`` (world), ``body_frame`` (base_link), ``vehicle.*`` (QBall 2 table defaults
+from QuadParams). Only ``initial_position`` and ``initial_yaw`` can be changed at run time
+(they take effect on ``reset``); the rest are read-only. Invalid values at start-up: one error
+line and exit code 1.
 """
 from __future__ import annotations
 
@@ -61,7 +62,7 @@ from std_srvs.srv import Trigger
 from ..core.dynamics import step as plant_step
 from ..core.episode import PAPER_START, hover_state
 from . import common
-from .common import CONTROL_QOS, ConfigError
+from .common import CONTROL_QOS
 
 NODE_NAME = "quad_plant"
 MODES = ("lockstep", "realtime")

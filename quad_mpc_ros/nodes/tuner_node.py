@@ -10,7 +10,8 @@ evaluation of one weight set differs; it runs in a worker thread while the node 
 2. call the plant's ``reset`` (std_srvs/Trigger): a lockstep plant restarts sim time at 0;
 3. accumulate e^2 = ||position - target||^2 over the next ``episode_steps`` odometry messages
    after the one stamped 0 (t = 1..Nt, eq. 14; duplicates of a stamp, i.e. lockstep retries,
-   count once). An episode that diverges (non-finite or unusable odometry, position error
+   count once; a missing step, seen as stamps that are not k times the first, fails the
+   attempt). An episode that diverges (non-finite or unusable odometry, position error
    beyond 50 m, |roll| or |pitch| beyond pi/2, an Euler rate beyond 50 rad/s: the bounds of
    :class:`~quad_mpc_ros.core.episode.DivergenceBounds`) ends at once with the same penalty
    as offline (Nt * 50^2).
@@ -71,7 +72,7 @@ from ..core.episode import DivergenceBounds
 from ..core.fala import FalaConfig
 from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, run_tuning
 from . import common
-from .common import CONTROL_QOS, LATCHED_QOS, MONITOR_QOS
+from .common import DEEP_QOS, LATCHED_QOS, MONITOR_QOS
 
 NODE_NAME = "fala_tuner"
 EPISODE_FIELDS = ["iteration", "cost", "rc", "reward", "min_max_prob", "j_min", "j_mean", "best_cost"]
@@ -102,6 +103,8 @@ class EpisodeAccumulator:
         self.count = 0
         self.total = 0.0
         self.diverged = False
+        self.gap = False  # a step was missed (stamps not consecutive multiples of the first)
+        self._step_ns: int | None = None
         self._last_ns: int | None = None
         self._cond = threading.Condition()
 
@@ -120,24 +123,22 @@ class EpisodeAccumulator:
         with self._cond:
             if ns == 0 or (self._last_ns is not None and ns < self._last_ns):
                 self.generation += 1
-                self.count, self.total, self.diverged = 0, 0.0, False
+                self.count, self.total, self.diverged, self.gap = 0, 0.0, False, ns != 0
+                self._step_ns = None
             elif ns != self._last_ns and not self.done:
+                if self.count == 0:
+                    self._step_ns = ns if self._last_ns == 0 else None
+                if self._step_ns is None or ns != (self.count + 1) * self._step_ns:
+                    self.gap = True
                 self.count += 1
                 try:
                     x = common.odometry_to_state(msg)
                 except ValueError:
                     self.diverged = True
                 else:
-                    e2 = float(np.sum((x[0:3] - self.target) ** 2))
+                    e2 = float(np.sum((x[0:3] - self.target[0:3]) ** 2))
                     self.total += e2
-                    b = self.bounds
-                    if (
-                        not math.isfinite(e2)
-                        or math.sqrt(e2) > b.position_error
-                        or abs(x[3]) > b.angle
-                        or abs(x[4]) > b.angle
-                        or np.max(np.abs(x[9:12])) > b.rate
-                    ):
+                    if self.bounds.exceeded(x, self.target, math.sqrt(e2)):
                         self.diverged = True
             self._last_ns = ns
             self._cond.notify_all()
@@ -180,7 +181,9 @@ class TunerNode(Node):
         self.episode_timeout = common.as_float(
             d(self, "episode_timeout", 60.0, "wall s per episode"), "episode_timeout", positive=True
         )
-        self.max_attempts = common.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
+        self.max_attempts = common.as_int(
+            d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1
+        )
         try:
             self.config = FalaConfig(
                 learning_rate=common.as_float(d(self, "learning_rate", 0.01, "lambda"), "learning_rate"),
@@ -196,7 +199,8 @@ class TunerNode(Node):
             raise common.ConfigError(str(exc)) from None
         mpc_node = str(d(self, "mpc_node", "mpc_guidance", "name of the MPC node"))
         self.apply_weights = common.as_choice(
-            d(self, "apply_weights", "best", "weights set on the MPC at the end"), "apply_weights", APPLY_CHOICES
+            d(self, "apply_weights", "best", "weights set on the MPC at the end"), "apply_weights",
+            APPLY_CHOICES,
         )
         self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
 
@@ -211,7 +215,7 @@ class TunerNode(Node):
         self._runs = 0
         self._names = automaton_names(self.config)
 
-        self.create_subscription(Odometry, "odom", self._acc.feed, CONTROL_QOS)
+        self.create_subscription(Odometry, "odom", self._acc.feed, DEEP_QOS)
         self._episode_pub = self.create_publisher(Float64MultiArray, "fala/episode", MONITOR_QOS)
         self._prob_pub = self.create_publisher(Float64MultiArray, "fala/probabilities", LATCHED_QOS)
         self._param_client = self.create_client(SetParameters, f"{mpc_node}/set_parameters")
@@ -220,8 +224,8 @@ class TunerNode(Node):
         self.create_service(Trigger, "fala/stop", self._on_stop)
         self.get_logger().info(
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} "
-            f"iterations of {self.episode_steps} steps, MPC {self._param_client.srv_name}, plant "
-            f"{self._reset_client.srv_name}" + ("" if self.autostart else "; waiting for fala/start")
+            f"iterations of {self.episode_steps} steps, MPC {self._name_of(self._param_client)}, plant "
+            f"{self._name_of(self._reset_client)}" + ("" if self.autostart else "; waiting for fala/start")
         )
         if self.autostart:
             self._start()
@@ -288,6 +292,10 @@ class TunerNode(Node):
             self.state = "failed"
             code = 1
             common.exit_logger(self, NODE_NAME).error(f"tuning failed: {exc}")
+        except Exception as exc:  # a bug, or rclpy failing at shutdown: never die silently
+            self.state = "failed"
+            code = 1
+            common.exit_logger(self, NODE_NAME).error(f"tuning failed: {type(exc).__name__}: {exc}")
         if self.done is not None and not self._closing.is_set():
             self.done.set_result(code)
 
@@ -318,7 +326,7 @@ class TunerNode(Node):
             if self._stopping():
                 raise TuningStopped()
             if time.monotonic() > deadline:
-                raise EvaluationFailed(f"{what} service {client.srv_name} not available")
+                raise EvaluationFailed(f"{what} service {self._name_of(client)} not available")
             time.sleep(0.02)
         event = threading.Event()
         future = client.call_async(request)
@@ -329,10 +337,16 @@ class TunerNode(Node):
                 raise TuningStopped()
             if time.monotonic() > deadline:
                 client.remove_pending_request(future)
-                raise EvaluationFailed(f"{what} service {client.srv_name} did not answer in {self.service_timeout} s")
+                raise EvaluationFailed(
+                    f"{what} service {self._name_of(client)} did not answer in {self.service_timeout} s"
+                )
         if future.exception() is not None:
             raise EvaluationFailed(f"{what} service failed: {future.exception()}")
         return future.result()
+
+    def _name_of(self, client) -> str:
+        """Fully resolved name of a client's service (for log lines)."""
+        return self.resolve_service_name(client.srv_name)
 
     def _set_mpc_parameters(self, q: np.ndarray, r: np.ndarray, target: bool = True) -> None:
         params = [
@@ -366,6 +380,8 @@ class TunerNode(Node):
                 + ")"
             )
         with acc._cond:
+            if acc.gap:
+                raise EvaluationFailed("odometry of the episode incomplete (a step was missed)")
             return acc.cost()
 
     # -- publishing and the end --------------------------------------------------------------
@@ -401,7 +417,8 @@ class TunerNode(Node):
 
     def _log_summary(self) -> None:
         s = self.summary or {}
-        per = (sum(self.episode_wall_times) / len(self.episode_wall_times)) if self.episode_wall_times else math.nan
+        times = self.episode_wall_times
+        per = sum(times) / len(times) if times else math.nan
         self.get_logger().info(
             f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, "
             f"best cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, "

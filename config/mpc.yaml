@@ -1,0 +1,21 @@
+# ROS 2 parameter file of mpc_node (node mpc_guidance), see quad_mpc_ros/nodes/mpc_node.py.
+# Vehicle and limit values (vehicle.*, limits.*, dt, horizon) default to the QBall 2 table in
+# quad_mpc_ros.core.params; add them here to override. q_weights / r_weights / target are live.
+/**/mpc_guidance:
+  ros__parameters:
+    use_sim_time: true           # lockstep: time from the plant's /clock
+    # paper-learned weights (eq. 20); a learned_weights.yaml from tuning can be loaded after this
+    q_weights: [2.0, 1.0, 1.0, 256.0, 256.0, 512.0, 4.0, 1.0, 16.0, 4.0, 8.0, 64.0]
+    r_weights: [1.0, 4.0, 64.0, 4.0]
+    target: [0.0, 0.0, 0.0, 0.0] # x, y, z (m), yaw (rad); replaced by setpoint messages
+    solver: daqp                 # daqp (default) | osqp
+    discretization: euler        # euler (paper eq. 7) | zoh
+    max_setpoint_distance: 20.0  # m from the vehicle; farther setpoints are clamped
+    odom_timeout: 1.0            # wall s without odometry before mpc/status goes stale
+    odom_max_position: 10000.0   # m; odometry beyond these bounds gets the hover command
+    odom_max_speed: 100.0        # m/s
+    odom_max_rate: 100.0         # rad/s
+    publish_path: true
+    publish_perturbation: true
+    world_frame: world
+    body_frame: base_link

@@ -1,0 +1,17 @@
+# ROS 2 parameter file of plant_node (node quad_plant), see quad_mpc_ros/nodes/plant_node.py.
+# The key matches the node in any namespace. Vehicle values (vehicle.m, vehicle.l, vehicle.ix,
+# ..., dt) default to the QBall 2 table in quad_mpc_ros.core.params; add them here to override.
+/**/quad_plant:
+  ros__parameters:
+    use_sim_time: false          # the plant is the clock source in lockstep mode
+    mode: lockstep               # lockstep | realtime
+    substeps: 4                  # RK4 sub-steps per sampling time
+    initial_position: [-5.0, -4.5, -6.5]   # paper start (m), also used by the reset service
+    initial_yaw: 0.0
+    command_timeout: 0.5         # wall s to wait for a command (lockstep) / before hover (realtime)
+    max_retries: 2               # lockstep: re-publish a step this often, then hold the last command
+    max_steps: 0                 # lockstep: pause after this many steps until reset (0 = never)
+    autostart: true              # false: wait for the first reset call
+    publish_clock: true
+    world_frame: world
+    body_frame: base_link

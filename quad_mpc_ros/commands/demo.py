@@ -1,0 +1,288 @@
+"""``quad-mpc demo``: fly the paper scenario through the ROS nodes in lockstep; log, plot, summarise.
+
+Example::
+
+    quad-mpc demo --out runs/demo
+
+Starts ``recorder_node`` (writing ``OUT/flight.mcap``), ``plant_node`` (lockstep, paused until
+its ``reset``, ``max_steps`` = ``--steps``) and ``mpc_node`` as separate processes (see
+``quad-mpc bringup``), plus a small in-process monitor node that subscribes to ``odom``,
+``cmd/wrench``, ``mpc/status`` and ``mpc/perturbation``. Once every node is connected (the
+recorder subscribed to the control topics), the monitor calls the plant's ``reset``, which
+starts the episode at sim time 0; the trajectory is taken from the topics as received.
+
+Writes in ``OUT``: ``flight.mcap``, ``summary.json``, ``fig3_position.png``,
+``fig4_stage_cost.png``, ``fig5_accumulated_error.png`` (this flight and, for comparison, the
+offline trial-and-error weights of eq. 21), ``fig6_perturbations.png`` and ``logs/<node>.log``.
+
+``summary.json`` keys: ``cost`` (eq. 14 over the ROS flight), ``final_error`` (m), ``steps``,
+``sim_time_s``, ``wall_time_s`` (between the plant publishing the first and the last odometry:
+the lockstep loop itself), ``real_time_factor`` (sim / wall), ``flight_wall_time_s`` (reset
+call to the monitor having everything), ``total_wall_time_s`` (whole demo, start-up included),
+``latency_ms`` (odometry to command: the MPC's publish time of the command minus the plant's
+publish time of the odometry, from the DDS source timestamps; p50, p99, max),
+``offline_cost`` and ``cost_rel_diff`` (the same episode by ``run_episode``),
+``trial_and_error_cost``, ``fallbacks``, ``methods``, ``weights``, ``mcap``, ``domain_id``.
+
+The nodes use this shell's ``ROS_DOMAIN_ID``; ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaults to
+LOCALHOST when unset.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+CONTROL_TOPICS = ("odom", "cmd/wrench", "mpc/status", "mpc/perturbation", "mpc/predicted_path")
+
+
+def register(subparsers) -> None:
+    """Add the ``demo`` subcommand."""
+    p = subparsers.add_parser(
+        "demo",
+        help="fly the paper episode through the ROS nodes (lockstep), record, plot, summarise",
+        description="Paper scenario through plant_node + mpc_node (+ recorder_node) in lockstep; "
+        "writes flight.mcap, plots and summary.json.",
+    )
+    p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
+    p.add_argument("--steps", type=int, default=150, help="episode length in steps (default 150)")
+    p.add_argument("--weights", default="paper-learned",
+                   help="MPC weights: paper-learned (default), trial-and-error or a YAML file")
+    p.add_argument("--no-record", action="store_true", help="do not start the MCAP recorder")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--timeout", type=float, default=120.0,
+                   help="wall s for start-up and for the flight each (default 120)")
+    p.set_defaults(func=run)
+
+
+class Monitor:
+    """In-process subscriber collecting one lockstep episode by stamp (node: ``demo_monitor``)."""
+
+    def __init__(self, node) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Float64MultiArray
+        from std_srvs.srv import Trigger
+
+        from ..nodes import common
+
+        self.node = node
+        self._c = common
+        self.odom: dict[int, Any] = {}
+        self.odom_time: dict[int, float] = {}
+        self.cmd: dict[int, Any] = {}
+        self.cmd_time: dict[int, float] = {}
+        self.status: dict[int, dict[str, str]] = {}
+        self.perturbations: list[list[float]] = []
+        qos = common.DEEP_QOS
+        self.subs = {
+            "odom": node.create_subscription(Odometry, "odom", self._on_odom, qos),
+            "cmd/wrench": node.create_subscription(WrenchStamped, "cmd/wrench", self._on_cmd, qos),
+            "mpc/status": node.create_subscription(DiagnosticArray, "mpc/status", self._on_status, qos),
+            "mpc/perturbation": node.create_subscription(
+                Float64MultiArray, "mpc/perturbation", self._on_pert, qos),
+        }
+        self.reset = node.create_client(Trigger, "reset")
+
+    @staticmethod
+    def _published_at(info) -> float:
+        """Publisher's source timestamp (s, system clock) of a message; receive time if none."""
+        ns = int((info or {}).get("source_timestamp") or 0)
+        return ns * 1e-9 if ns else time.time()
+
+    def _on_odom(self, msg, info) -> None:
+        ns = self._c.stamp_to_ns(msg.header.stamp)
+        self.odom_time.setdefault(ns, self._published_at(info))
+        self.odom[ns] = msg
+
+    def _on_cmd(self, msg, info) -> None:
+        ns = self._c.stamp_to_ns(msg.header.stamp)
+        self.cmd_time.setdefault(ns, self._published_at(info))
+        self.cmd[ns] = msg
+
+    def _on_status(self, msg) -> None:
+        if msg.status:
+            values = {kv.key: kv.value for kv in msg.status[0].values}
+            if values.get("method", "none") != "none":  # a solve (not stale / bad-input status)
+                self.status[self._c.stamp_to_ns(msg.header.stamp)] = values
+
+    def _on_pert(self, msg) -> None:
+        self.perturbations.append(list(msg.data))
+
+    def connected(self, recorder: bool) -> bool:
+        """Every subscription matched, the reset service up, the recorder subscribed."""
+        if not self.reset.service_is_ready():
+            return False
+        if any(s.get_publisher_count() == 0 for s in self.subs.values()):
+            return False
+        if recorder:
+            for topic in CONTROL_TOPICS + ("/clock",):
+                infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
+                if not any(i.node_name == "mcap_recorder" for i in infos):
+                    return False
+        return True
+
+
+def _spin_until(executor, predicate, timeout: float, what: str, suite) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        gone = suite.exited()
+        if gone:
+            raise RuntimeError(f"{gone[0].name} exited with code {gone[0].returncode} ({what})")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout:.0f} s waiting for {what}")
+        executor.spin_once(timeout_sec=0.02)
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    import numpy as np
+
+    if not values:
+        return {"p50": math.nan, "p99": math.nan, "max": math.nan}
+    a = np.asarray(values) * 1e3
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo; prints the summary as JSON; exit code 0 on success."""
+    import numpy as np
+
+    from ..core.episode import PAPER_START, run_episode
+    from ..core.weights import TRIAL_AND_ERROR, resolve_weights
+    from . import bringup
+
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    ws = resolve_weights(args.weights)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = bringup.child_env()
+    record = not args.no_record and importlib.util.find_spec(bringup.NODE_MODULES["recorder"]) is not None
+    mcap = out / "flight.mcap"
+    if record and mcap.exists():
+        mcap.unlink()
+    t_start = time.perf_counter()
+    suite = bringup.NodeSuite(env=env, log_dir=out / "logs", stop_timeout=5.0)
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = SingleThreadedExecutor(context=context)
+    node = rclpy.create_node("demo_monitor", context=context)
+    executor.add_node(node)
+    monitor = Monitor(node)
+    failed = None
+    try:
+        if record:
+            suite.start("recorder", bringup.node_argv("recorder", (), {"output": str(mcap)}))
+        plant_files = bringup.config_files("plant")
+        suite.start("plant", bringup.node_argv(
+            "plant", plant_files, {"mode": "lockstep", "autostart": False, "max_steps": args.steps}))
+        suite.start("mpc", bringup.node_argv("mpc", bringup.config_files("mpc"), {
+            "q_weights": [float(v) for v in ws.q], "r_weights": [float(v) for v in ws.r]}))
+        _spin_until(executor, lambda: monitor.connected(record), args.timeout, "the nodes to connect", suite)
+        t0 = time.perf_counter()
+        future = monitor.reset.call_async(Trigger.Request())
+        dt_ns = None
+
+        def complete() -> bool:
+            nonlocal dt_ns
+            if len(monitor.odom) < args.steps + 1 or not future.done():
+                return False
+            stamps = sorted(monitor.odom)
+            dt_ns = stamps[1] - stamps[0]
+            return (
+                len(monitor.cmd) >= args.steps
+                and len(monitor.perturbations) >= args.steps
+                and all(s in monitor.status for s in stamps[:-1])
+            )
+
+        _spin_until(executor, complete, args.timeout, f"{args.steps} steps", suite)
+        t1 = time.perf_counter()
+    except RuntimeError as exc:
+        failed = str(exc)
+    finally:
+        codes = suite.stop()
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+        context.try_shutdown()
+    total = time.perf_counter() - t_start
+    if failed is not None:
+        print(f"quad-mpc demo: failed: {failed}; logs in {out / 'logs'}", file=sys.stderr)
+        return 1
+    bad = {k: v for k, v in codes.items() if v != 0}
+
+    from ..nodes import common
+
+    stamps = sorted(monitor.odom)[: args.steps + 1]
+    states = np.array([common.odometry_to_state(monitor.odom[s]) for s in stamps])
+    tgt = np.zeros(3)
+    err = np.linalg.norm(states[1:, 0:3] - tgt, axis=1)
+    cost = float(np.sum(err**2))  # eq. 14
+    times = np.array(stamps, dtype=float) * 1e-9
+    latency = [monitor.cmd_time[s] - monitor.odom_time[s] for s in stamps[:-1] if s in monitor.cmd_time]
+    stage = np.array([float(monitor.status[s]["stage_cost"]) for s in stamps[:-1]])
+    methods: dict[str, int] = {}
+    for s in stamps[:-1]:
+        m = monitor.status[s]["method"]
+        methods[m] = methods.get(m, 0) + 1
+    g0 = np.array([p[0:4] for p in monitor.perturbations[: args.steps]])
+    offline = run_episode(ws.q, ws.r, steps=args.steps)
+    trial = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=args.steps)
+    sim_time = float(times[-1] - times[0])
+    wall = monitor.odom_time[stamps[-1]] - monitor.odom_time[stamps[0]]  # the plant's publish times
+    summary = {
+        "cost": cost,
+        "final_error": float(err[-1]),
+        "steps": len(stamps) - 1,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall,
+        "flight_wall_time_s": t1 - t0,
+        "real_time_factor": sim_time / wall if wall > 0 else math.inf,
+        "total_wall_time_s": total,
+        "latency_ms": _percentiles(latency),
+        "offline_cost": offline.cost,
+        "cost_rel_diff": abs(cost - offline.cost) / abs(offline.cost) if offline.cost else abs(cost),
+        "trial_and_error_cost": trial.cost,
+        "fallbacks": methods.get("fallback", 0),
+        "methods": methods,
+        "weights": {"name": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist()},
+        "start": list(PAPER_START),
+        "target": tgt.tolist(),
+        "mcap": str(mcap) if record and mcap.exists() else None,
+        "node_exit_codes": codes,
+        "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
+    }
+    if not args.no_plots:
+        from .. import plots
+
+        plots.plot_positions(times, states[:, 0:3], np.zeros((len(times), 3)), out / "fig3_position.png")
+        plots.plot_stage_cost(times[:-1], stage, out / "fig4_stage_cost.png")
+        plots.plot_perturbations(times[:-1], g0, out / "fig6_perturbations.png")
+        plots.plot_accumulated_error(
+            {f"{ws.name} (ROS)": (times[1:], err),
+             f"{TRIAL_AND_ERROR.name} (offline)": (trial.time[1:], trial.tracking_error)},
+            out / "fig5_accumulated_error.png",
+        )
+    with open(out / "summary.json", "w") as fh:
+        json.dump(summary, fh, indent=2)
+        fh.write("\n")
+    print(json.dumps({k: summary[k] for k in (
+        "cost", "offline_cost", "final_error", "steps", "wall_time_s", "real_time_factor", "latency_ms")}))
+    if bad:
+        print(f"quad-mpc demo: nodes did not stop cleanly: {bad}", file=sys.stderr)
+        return 1
+    return 0

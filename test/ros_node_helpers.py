@@ -1,0 +1,87 @@
+"""Extra helpers for the node-suite tests (plant, MPC, tuner, bring-up), on top of ros_helpers.
+
+- :func:`call`: call a service from the in-process node and spin until the answer.
+- :func:`set_parameters` / :func:`get_parameters`: a node's parameter services.
+- :class:`Collector`: a subscription that keeps every message with its stamp (ns).
+- :func:`module_env`: a module-scoped :class:`RosTestEnv` (one isolated graph for several tests).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter, parameter_value_to_python
+
+from quad_mpc_ros.nodes import common
+from ros_helpers import RosTestEnv
+
+
+def call(ros: RosTestEnv, client, request, timeout: float = 15.0, what: str = "service"):
+    """Wait for the service, call it, spin until the response; returns it."""
+    ros.spin_until(client.service_is_ready, timeout, f"{what} {client.srv_name} available")
+    future = client.call_async(request)
+    ros.spin_until(future.done, timeout, f"{what} {client.srv_name} response")
+    return future.result()
+
+
+def set_parameters(ros: RosTestEnv, node, target: str, values: dict[str, Any], timeout: float = 15.0):
+    """Set parameters of node ``target`` (relative name) through its service; SetParametersResult list."""
+    client = _client(node, SetParameters, f"{target}/set_parameters")
+    params = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+    return call(ros, client, SetParameters.Request(parameters=params), timeout, "set_parameters").results
+
+
+def get_parameters(ros: RosTestEnv, node, target: str, names: list[str], timeout: float = 15.0) -> dict[str, Any]:
+    """Values of parameters ``names`` of node ``target`` through its get_parameters service."""
+    client = _client(node, GetParameters, f"{target}/get_parameters")
+    res = call(ros, client, GetParameters.Request(names=names), timeout, "get_parameters")
+    return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+
+_clients: dict[tuple[int, str], Any] = {}
+
+
+def _client(node, srv_type, name: str):
+    key = (id(node), name)
+    if key not in _clients:
+        _clients[key] = node.create_client(srv_type, name)
+    return _clients[key]
+
+
+class Collector:
+    """Subscribe ``topic`` and keep ``messages`` (in order) and ``by_stamp`` (ns -> last one)."""
+
+    def __init__(self, node, msg_type, topic: str, qos=common.DEEP_QOS, stamped: bool = True) -> None:
+        self.messages: list[Any] = []
+        self.by_stamp: dict[int, Any] = {}
+        self._stamped = stamped
+        self.sub = node.create_subscription(msg_type, topic, self._on, qos)
+
+    def _on(self, msg) -> None:
+        self.messages.append(msg)
+        if self._stamped:
+            self.by_stamp[common.stamp_to_ns(msg.header.stamp)] = msg
+
+    def connected(self) -> bool:
+        """A publisher is matched."""
+        return self.sub.get_publisher_count() > 0
+
+    def clear(self) -> None:
+        self.messages.clear()
+        self.by_stamp.clear()
+
+    def wait(self, ros: RosTestEnv, predicate: Callable[["Collector"], bool], timeout: float = 20.0,
+             what: str = "messages", on_timeout: Callable[[], str] | None = None) -> None:
+        """Spin until ``predicate(self)``."""
+        ros.spin_until(lambda: predicate(self), timeout, what, on_timeout)
+
+
+def outputs(*procs) -> Callable[[], str]:
+    """on_timeout callback printing the output of node processes."""
+    return lambda: "\n".join(f"--- {p.argv[-1] if p.argv else ''}\n{p.output()}" for p in procs)
+
+
+def module_env(tmp_path_factory, name: str) -> RosTestEnv:
+    """A RosTestEnv whose logs live in a module temp dir (close it in the fixture's teardown)."""
+    return RosTestEnv(Path(tmp_path_factory.mktemp(name)))

@@ -1,0 +1,310 @@
+"""mpc_node (mpc_guidance) as a separate process: closed loop with plant_node, live weights, bad input.
+
+- The lockstep closed loop (plant_node + mpc_node, in a namespace) reaches the target and its
+  episode cost equals the offline ``run_episode`` for the same weights; the weights chosen make
+  the MPC take the constrained QP path on some steps (warm starts matter there), and a second
+  episode after ``reset`` repeats the first exactly.
+- Against an MPC alone, the test process publishes odometry and compares every answer with the
+  core ``MPC`` run here.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from quad_mpc_ros.core.episode import PAPER_START, hover_state, run_episode
+from quad_mpc_ros.core.mpc import MPC
+from quad_mpc_ros.core.params import QuadParams
+from quad_mpc_ros.core.weights import PAPER_LEARNED, TRIAL_AND_ERROR
+from quad_mpc_ros.nodes import common
+from ros_helpers import _param_literal, node_command, ros  # noqa: F401  (ros: fixture)
+from ros_node_helpers import Collector, call, get_parameters, module_env, outputs, set_parameters
+
+pytestmark = pytest.mark.ros
+
+P = QuadParams()
+DT_NS = common.seconds_to_ns(P.dt)
+#: weights that make the MPC solve the constrained QP on some steps of the paper episode
+QP_Q = np.array([512.0] * 3 + [1.0] * 9)
+QP_R = np.ones(4)
+
+
+def _status_values(msg: DiagnosticArray) -> dict[str, str]:
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.strip("[]").split(",")]
+
+
+# ---- closed loop -------------------------------------------------------------------------
+def test_lockstep_closed_loop_equals_offline_episode(ros):
+    ns = ["-r", "__ns:=/uav7"]
+    plant = ros.start_node("plant_node", params={"autostart": False, "max_steps": 150}, ros_args=ns)
+    mpc = ros.start_node("mpc_node", params={"use_sim_time": True, "q_weights": QP_Q.tolist(),
+                                             "r_weights": QP_R.tolist()}, ros_args=ns)
+    node = ros.node("probe")
+    sent: dict[str, dict[int, int]] = {"odom": {}, "cmd": {}}
+
+    def keep(kind):
+        def cb(msg, info):  # publisher's source timestamp: odometry -> command latency
+            sent[kind].setdefault(common.stamp_to_ns(msg.header.stamp), info["source_timestamp"])
+            col[kind]._on(msg)
+        return cb
+
+    col = {"odom": Collector(node, Odometry, "/uav7/odom"), "cmd": Collector(node, WrenchStamped, "/uav7/cmd/wrench")}
+    for kind in col:
+        col[kind].sub.callback = keep(kind)
+    status = Collector(node, DiagnosticArray, "/uav7/mpc/status")
+    reset = node.create_client(Trigger, "/uav7/reset")
+    ros.spin_until(lambda: all(c.connected() for c in col.values()) and status.connected()
+                   and reset.service_is_ready(), 30, "nodes connected", outputs(plant, mpc))
+    offline = run_episode(QP_Q, QP_R)
+    assert "qp" in offline.methods
+
+    costs = []
+    for episode in range(2):
+        for c in col.values():
+            c.clear()
+        for d in sent.values():
+            d.clear()
+        assert call(ros, reset, Trigger.Request()).success
+        col["odom"].wait(ros, lambda c: len(c.by_stamp) >= 151, 60, "151 odometry messages",
+                         outputs(plant, mpc))
+        stamps = sorted(col["odom"].by_stamp)
+        assert stamps == [k * DT_NS for k in range(151)]
+        states = np.array([common.odometry_to_state(col["odom"].by_stamp[s]) for s in stamps])
+        err = np.linalg.norm(states[1:, 0:3], axis=1)
+        cost = float(np.sum(err**2))
+        costs.append(cost)
+        assert cost == pytest.approx(offline.cost, rel=1e-6)
+        np.testing.assert_allclose(states, offline.states, atol=1e-8)
+        assert err[-1] < 0.5  # reached the target
+        ros.spin_until(lambda: len(col["cmd"].by_stamp) >= 150, 10, "150 commands")
+        lat = np.array([sent["cmd"][s] - sent["odom"][s] for s in stamps[:-1] if s in sent["cmd"]]) * 1e-6
+        loop = (sent["odom"][stamps[-1]] - sent["odom"][stamps[0]]) * 1e-9
+        print(f"episode {episode}: cost {cost!r} (offline {offline.cost!r}), real-time factor "
+              f"{15.0 / loop:.1f}, odom->cmd latency p50 {np.percentile(lat, 50):.2f} ms, "
+              f"p99 {np.percentile(lat, 99):.2f} ms")
+    assert costs[1] == costs[0]  # a reset starts an identical episode (warm start cleared)
+    methods = {_status_values(m)["method"] for m in status.messages}
+    assert {"closed_form", "qp"} <= methods
+
+
+# ---- MPC alone ---------------------------------------------------------------------------
+class MpcProbe:
+    """The test side of an MPC-alone graph: publishes odometry/setpoints, collects answers."""
+
+    def __init__(self, env, proc) -> None:
+        self.env, self.proc = env, proc
+        self.node = env.node("mpc_probe")
+        self.odom_pub = self.node.create_publisher(Odometry, "odom", common.CONTROL_QOS)
+        self.setpoint_pub = self.node.create_publisher(PoseStamped, "setpoint", common.MONITOR_QOS)
+        self.cmd = Collector(self.node, WrenchStamped, "cmd/wrench")
+        self.status = Collector(self.node, DiagnosticArray, "mpc/status")
+        self.pert = Collector(self.node, Float64MultiArray, "mpc/perturbation", stamped=False)
+        self.path = Collector(self.node, Path, "mpc/predicted_path")
+        self._k = itertools.count(1)
+        env.spin_until(
+            lambda: self.odom_pub.get_subscription_count() > 0
+            and self.setpoint_pub.get_subscription_count() > 0
+            and all(c.connected() for c in (self.cmd, self.status, self.pert, self.path)),
+            30, "mpc_node connected", outputs(proc),
+        )
+
+    def send(self, msg: Odometry) -> tuple[WrenchStamped, dict[str, str], DiagnosticStatus]:
+        """Publish odometry with a new stamp; wait for its command and status."""
+        ns = next(self._k) * DT_NS
+        msg.header.stamp = common.ns_to_stamp(ns)
+        self.odom_pub.publish(msg)
+        self.env.spin_until(lambda: ns in self.cmd.by_stamp and ns in self.status.by_stamp, 20,
+                            "command and status", outputs(self.proc))
+        st = self.status.by_stamp[ns].status[0]
+        return self.cmd.by_stamp[ns], _status_values(self.status.by_stamp[ns]), st
+
+    def send_state(self, x: np.ndarray):
+        return self.send(common.state_to_odometry(x, common.ns_to_stamp(0)))
+
+    def set(self, **values):
+        return set_parameters(self.env, self.node, "mpc_guidance", values)
+
+
+@pytest.fixture(scope="module")
+def mpc_alone(tmp_path_factory):
+    env = module_env(tmp_path_factory, "mpc_alone")
+    try:
+        proc = env.start_node("mpc_node", params={"odom_timeout": 0.5, "max_setpoint_distance": 10.0})
+        yield MpcProbe(env, proc)
+    finally:
+        env.close()
+
+
+@pytest.fixture
+def probe(mpc_alone):
+    """The shared probe, with the MPC back at the paper weights and the origin target."""
+    res = mpc_alone.set(q_weights=PAPER_LEARNED.q.tolist(), r_weights=PAPER_LEARNED.r.tolist(),
+                        target=[0.0, 0.0, 0.0, 0.0])
+    assert all(r.successful for r in res)
+    return mpc_alone
+
+
+def _state() -> np.ndarray:
+    x = hover_state(PAPER_START)
+    x[3:6] = [0.05, -0.03, 0.2]
+    x[6:9] = [0.4, -0.2, 0.1]
+    x[9:12] = [0.02, 0.01, -0.03]
+    return x
+
+
+def _u(cmd: WrenchStamped) -> np.ndarray:
+    return common.wrench_to_u(cmd, P.l)
+
+
+def test_answer_matches_core_mpc(probe):
+    x = _state()
+    sol = MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r).solve(x, np.zeros(4))
+    assert sol.method == "closed_form"  # no warm start involved: the answer is exact
+    probe.pert.clear()
+    cmd, values, st = probe.send_state(x)
+    np.testing.assert_allclose(_u(cmd), sol.u, rtol=1e-9, atol=1e-9)
+    assert cmd.header.frame_id == "base_link"
+    assert st.level == DiagnosticStatus.OK and values["method"] == "closed_form"
+    for key in ("status", "iterations", "solve_time", "stage_cost", "fallback_count", "stale"):
+        assert key in values
+    assert float(values["stage_cost"]) == pytest.approx(sol.stage_cost, rel=1e-9)
+    assert values["stale"] == "false"
+    probe.env.spin_until(lambda: probe.pert.messages, 10, "perturbation")
+    g = probe.pert.messages[-1]
+    dims = [(d.label, d.size, d.stride) for d in g.layout.dim]
+    assert dims == [("step", 30, 120), ("input", 4, 4)]
+    np.testing.assert_allclose(np.array(g.data).reshape(30, 4), sol.g, rtol=1e-9, atol=1e-9)
+    ns = common.stamp_to_ns(cmd.header.stamp)
+    probe.env.spin_until(lambda: ns in probe.path.by_stamp, 10, "predicted path")
+    path = probe.path.by_stamp[ns]
+    assert len(path.poses) == 30 and path.header.frame_id == "world"
+    assert common.stamp_to_ns(path.poses[0].header.stamp) == common.stamp_to_ns(cmd.header.stamp) + DT_NS
+    pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses])
+    np.testing.assert_allclose(pos, sol.predicted_states[:, 0:3], rtol=1e-9, atol=1e-9)
+
+
+def test_live_weight_change_and_rejection(probe):
+    x = _state()
+    te = MPC(P, TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r).solve(x, np.zeros(4)).u
+    paper = MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r).solve(x, np.zeros(4)).u
+    assert not np.allclose(te, paper)
+    res = probe.set(q_weights=TRIAL_AND_ERROR.q.tolist(), r_weights=TRIAL_AND_ERROR.r.tolist())
+    assert all(r.successful for r in res)
+    np.testing.assert_allclose(_u(probe.send_state(x)[0]), te, rtol=1e-9, atol=1e-9)
+    bad = [
+        ({"q_weights": [1.0, 2.0, 3.0]}, "12 entries"),
+        ({"r_weights": [1.0, 1.0, 1.0]}, "4 entries"),
+        ({"q_weights": [1.0] * 11 + [-1.0]}, ">= 0"),
+        ({"r_weights": [1.0, math.nan, 1.0, 1.0]}, "finite"),
+        ({"q_weights": [0.0] * 12}, "all zero"),
+        ({"q_weights": "abc"}, "list of numbers"),
+    ]
+    for values, reason in bad:
+        (r,) = probe.set(**values)
+        assert not r.successful and reason in r.reason, (values, r.reason)
+    # the old (trial-and-error) weights stay, as parameters and in the solver
+    got = get_parameters(probe.env, probe.node, "mpc_guidance", ["q_weights", "r_weights"])
+    np.testing.assert_array_equal(got["q_weights"], TRIAL_AND_ERROR.q)
+    np.testing.assert_allclose(_u(probe.send_state(x)[0]), te, rtol=1e-9, atol=1e-9)
+    # integer lists are fine (e.g. from the command line)
+    (r,) = probe.set(q_weights=[int(v) for v in PAPER_LEARNED.q])
+    assert r.successful
+
+
+@pytest.mark.parametrize("field, value", [
+    ("position.x", math.nan), ("linear.z", math.inf), ("position.y", 1e6),
+    ("orientation", (0.0, 0.0, 0.0, 0.0)), ("angular.x", 1e3),
+])
+def test_bad_odometry_gets_hover_command_and_is_reported(probe, field, value):
+    msg = common.state_to_odometry(_state(), common.ns_to_stamp(0))
+    if field == "orientation":
+        o = msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = value
+    else:
+        part, attr = field.split(".")
+        holder = msg.pose.pose.position if part == "position" else getattr(msg.twist.twist, part)
+        setattr(holder, attr, value)
+    before = probe.send_state(_state())[1]
+    cmd, values, st = probe.send(msg)
+    u = _u(cmd)
+    assert np.all(np.isfinite(u))
+    np.testing.assert_allclose(u, [P.hover_thrust, 0.0, 0.0, 0.0], atol=1e-12)
+    assert st.level == DiagnosticStatus.WARN
+    assert int(values["invalid_odom_count"]) == int(before["invalid_odom_count"]) + 1
+    assert "invalid odometry" in values["last_problem"]
+    # and the next good message is solved normally again
+    assert probe.send_state(_state())[1]["method"] == "closed_form"
+
+
+def test_status_goes_stale_when_odometry_stops(probe):
+    probe.send_state(_state())
+    probe.status.clear()
+
+    def stale(c: Collector) -> bool:
+        return any(m.status[0].level == DiagnosticStatus.STALE and _status_values(m)["stale"] == "true"
+                   for m in c.messages)
+
+    probe.status.wait(probe.env, stale, 10, "a stale status", outputs(probe.proc))
+    assert "status stale" in probe.proc.output()
+    assert probe.send_state(_state())[1]["stale"] == "false"
+
+
+def _setpoint(pos, yaw: float = 0.0, frame: str = "world") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in pos)
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return msg
+
+
+def _until_status(probe: MpcProbe, x: np.ndarray, predicate, what: str) -> dict[str, str]:
+    """Send odometry until its status satisfies ``predicate`` (setpoints travel on another topic)."""
+    for _ in range(200):
+        values = probe.send_state(x)[1]
+        if predicate(values):
+            return values
+    raise AssertionError(f"no status with {what}: last {values}")
+
+
+def test_setpoints_followed_clamped_or_rejected(probe):
+    x = hover_state([0.0, 0.0, 1.0])
+    probe.send_state(x)
+    # a near setpoint is taken as is (position + yaw)
+    probe.setpoint_pub.publish(_setpoint([1.0, 2.0, 3.0], yaw=0.5))
+    v = _until_status(probe, x, lambda v: _floats(v["target"])[0] == 1.0, "the near setpoint")
+    np.testing.assert_allclose(_floats(v["target"]), [1.0, 2.0, 3.0, 0.5], atol=1e-12)
+    # a far one is clamped to max_setpoint_distance (10 m) from the vehicle, same direction
+    probe.setpoint_pub.publish(_setpoint([100.0, 0.0, 1.0]))
+    v = _until_status(probe, x, lambda v: _floats(v["target"])[0] > 5.0, "the clamped setpoint")
+    np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
+    assert "clamped" in v["last_problem"]
+    # non-finite or foreign-frame setpoints are rejected; the target stays
+    n0 = int(v["rejected_setpoints"])
+    probe.setpoint_pub.publish(_setpoint([math.nan, 0.0, 1.0]))
+    v = _until_status(probe, x, lambda v: int(v["rejected_setpoints"]) == n0 + 1, "a rejection")
+    probe.setpoint_pub.publish(_setpoint([2.0, 0.0, 1.0], frame="map"))
+    v = _until_status(probe, x, lambda v: int(v["rejected_setpoints"]) == n0 + 2, "a rejection")
+    assert "frame 'map'" in v["last_problem"]
+    np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
+    assert "setpoint rejected" in probe.proc.output()
+
+
+@pytest.mark.parametrize("name, value", [("q_weights", [1.0, 2.0]), ("horizon", 0)])
+def test_invalid_startup_parameters_exit_nonzero(ros, name, value):
+    argv = node_command("mpc_node") + ["--ros-args", "-p", f"{name}:={_param_literal(value)}"]
+    res = ros.run(argv, timeout=60)
+    text = res.stdout + res.stderr
+    assert res.returncode == 1, text
+    assert "invalid configuration" in text and name in text

@@ -1,0 +1,183 @@
+"""plant_node (quad_plant) as a separate process: lockstep stepping, reset, bad commands, realtime.
+
+The test process plays the controller: it answers each odometry message with a wrench, and the
+states the plant publishes are checked against core ``dynamics.step`` integrated here.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from quad_mpc_ros.core.dynamics import step as plant_step
+from quad_mpc_ros.core.episode import hover_state
+from quad_mpc_ros.core.params import QuadParams
+from quad_mpc_ros.nodes import common
+from ros_helpers import _param_literal, node_command, ros  # noqa: F401  (ros: fixture)
+from ros_node_helpers import Collector, call, outputs, set_parameters
+
+pytestmark = pytest.mark.ros
+
+P = QuadParams()
+DT_NS = common.seconds_to_ns(P.dt)
+
+
+class Controller:
+    """In-process stand-in for the MPC: answers odometry stamped k with ``command(k)``."""
+
+    def __init__(self, node, command) -> None:
+        self.command = command
+        self.pub = node.create_publisher(WrenchStamped, "cmd/wrench", common.CONTROL_QOS)
+        self.odom = Collector(node, Odometry, "odom")
+        self.odom.sub.callback = self._on_odom  # keep collecting, and answer
+        self.answered: set[int] = set()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom._on(msg)
+        ns = common.stamp_to_ns(msg.header.stamp)
+        k = ns // DT_NS
+        u = self.command(k)
+        if u is not None and ns not in self.answered:
+            self.answered.add(ns)
+            self.pub.publish(common.u_to_wrench(u, P.l, msg.header.stamp))
+
+    def ready(self) -> bool:
+        return self.odom.connected() and self.pub.get_subscription_count() > 0
+
+    def states(self) -> dict[int, np.ndarray]:
+        return {ns // DT_NS: common.odometry_to_state(m) for ns, m in self.odom.by_stamp.items()}
+
+
+def _u(k: int) -> np.ndarray:
+    """A varied, valid command sequence (N, N, N, N m)."""
+    return np.array([P.hover_thrust + 0.5 * k, 0.01 * k, -0.02, 0.001 * (k + 1)])
+
+
+def _expected(x0: np.ndarray, commands, substeps: int = 4) -> list[np.ndarray]:
+    xs = [x0]
+    for u in commands:
+        xs.append(plant_step(xs[-1], u, P, P.dt, substeps))
+    return xs
+
+
+def test_lockstep_steps_exactly_and_reset_restarts(ros):
+    start = [1.0, 2.0, 3.0]
+    plant = ros.start_node("plant_node", params={
+        "initial_position": start, "initial_yaw": 0.3, "max_steps": 4, "autostart": False})
+    node = ros.node("controller")
+    ctl = Controller(node, _u)
+    clock = Collector(node, Clock, "/clock", stamped=False)
+    reset = node.create_client(Trigger, "reset")
+    ros.spin_until(lambda: ctl.ready() and reset.service_is_ready() and clock.connected(), 20,
+                   "plant connected", outputs(plant))
+    res = call(ros, reset, Trigger.Request())
+    assert res.success and "step 0" in res.message
+    ctl.odom.wait(ros, lambda c: len(c.by_stamp) >= 5, 20, "5 lockstep steps", outputs(plant))
+    got = ctl.states()
+    assert sorted(got) == [0, 1, 2, 3, 4]  # paused after max_steps
+    want = _expected(hover_state(start, 0.3), [_u(k) for k in range(4)])
+    for k in range(5):
+        np.testing.assert_allclose(got[k], want[k], rtol=0, atol=1e-12)
+    clock_ns = {common.stamp_to_ns(m.clock) for m in clock.messages}
+    assert {k * DT_NS for k in range(5)} <= clock_ns
+    first = ctl.odom.by_stamp[DT_NS]
+    assert first.header.frame_id == "world" and first.child_frame_id == "base_link"
+
+    # reset: new initial pose from the parameters, sim time and step counter back to 0
+    bad = set_parameters(ros, node, "quad_plant", {"initial_position": [1.0, 2.0]})
+    assert not bad[0].successful and "initial_position" in bad[0].reason
+    ok = set_parameters(ros, node, "quad_plant", {"initial_position": [0.0, 0.0, 1.0]})
+    assert ok[0].successful
+    ctl.odom.clear()
+    ctl.answered.clear()
+    assert call(ros, reset, Trigger.Request()).success
+    ctl.odom.wait(ros, lambda c: len(c.by_stamp) >= 5, 20, "5 steps after reset", outputs(plant))
+    again = ctl.states()
+    want = _expected(hover_state([0.0, 0.0, 1.0], 0.3), [_u(k) for k in range(4)])
+    for k in range(5):
+        np.testing.assert_allclose(again[k], want[k], rtol=0, atol=1e-12)
+
+
+def test_non_finite_wrench_rejected_and_timeout_holds_last_command(ros):
+    plant = ros.start_node("plant_node", params={
+        "command_timeout": 0.3, "max_retries": 1, "autostart": False})
+    node = ros.node("controller")
+    u_a = np.array([P.hover_thrust + 2.0, 0.0, 0.05, 0.0])
+
+    def command(k: int):
+        if k == 0:
+            return u_a
+        if k == 1:
+            return np.array([math.nan, 0.0, 0.0, 0.0])  # rejected by the plant
+        return None  # stay silent: the plant must time out and hold u_a
+
+    ctl = Controller(node, command)
+    reset = node.create_client(Trigger, "reset")
+    ros.spin_until(lambda: ctl.ready() and reset.service_is_ready(), 20, "plant connected", outputs(plant))
+    assert call(ros, reset, Trigger.Request()).success
+    ctl.odom.wait(ros, lambda c: 2 * DT_NS in c.by_stamp, 20, "step 2 after the time-out", outputs(plant))
+    got = ctl.states()
+    want = _expected(hover_state((-5.0, -4.5, -6.5)), [u_a, u_a])
+    np.testing.assert_allclose(got[2], want[2], rtol=0, atol=1e-12)
+    assert all(np.all(np.isfinite(x)) for x in got.values())
+    # step 1 was offered again (retry) before the plant went on
+    assert sum(common.stamp_to_ns(m.header.stamp) == DT_NS for m in ctl.odom.messages) >= 2
+    out = plant.output()
+    assert "rejected a non-finite wrench" in out
+    assert "re-publishing (retry 1/1)" in out
+    assert "holding the last command" in out
+
+
+def _log_time(line: str) -> float:
+    """Seconds of an rcutils console line ``[LEVEL] [seconds.nanos] [name]: ...``."""
+    return float(re.search(r"\[(\d+\.\d+)\]", line).group(1))
+
+
+def test_realtime_stale_command_falls_back_to_hover(ros):
+    dt = 0.05
+    plant = ros.start_node("plant_node", params={
+        "mode": "realtime", "dt": dt, "command_timeout": 0.3, "initial_position": [0.0, 0.0, 1.0]})
+    node = ros.node("controller")
+    odom = Collector(node, Odometry, "odom")
+    pub = node.create_publisher(WrenchStamped, "cmd/wrench", common.CONTROL_QOS)
+    ros.spin_until(lambda: odom.connected() and pub.get_subscription_count() > 0, 20,
+                   "plant connected", outputs(plant))
+    # no command at all: the safe command (hover thrust) holds the vehicle where it is
+    odom.wait(ros, lambda c: len(c.messages) >= 5, 20, "odometry")
+    for m in odom.messages:
+        np.testing.assert_allclose(common.odometry_to_state(m)[0:3], [0.0, 0.0, 1.0], atol=1e-9)
+        assert m.header.stamp.sec > 0  # realtime: stamped with the node's (wall) clock
+    # climb while commands stream in
+    up = np.array([P.hover_thrust + 5.0, 0.0, 0.0, 0.0])
+    timer = node.create_timer(dt / 2, lambda: pub.publish(common.u_to_wrench(up, P.l, node.get_clock().now().to_msg())))
+    odom.wait(ros, lambda c: common.odometry_to_state(c.messages[-1])[8] > 0.2, 20, "climbing")
+    timer.cancel()
+    node.destroy_timer(timer)
+    # commands stop: after command_timeout the plant falls back to hover thrust (drag only)
+    ros.spin_until(lambda: plant.output().count("applying hover thrust") >= 2, 20, "stale fallback",
+                   outputs(plant))
+    line = [ln for ln in plant.output().splitlines() if "applying hover thrust" in ln][-1]
+    t_stale = _log_time(line)
+    after = lambda c: [m for m in c.messages if common.stamp_to_ns(m.header.stamp) * 1e-9 > t_stale + dt]  # noqa: E731
+    odom.wait(ros, lambda c: len(after(c)) >= 4, 20, "odometry after the fallback")
+    zd = [common.odometry_to_state(m)[8] for m in after(odom)[:4]]
+    assert zd[0] > 0
+    assert all(b < a for a, b in zip(zd, zd[1:])), zd  # decelerating: hover thrust, drag only
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [("mode", "bogus"), ("initial_position", [1.0, 2.0])],
+)
+def test_invalid_parameters_exit_nonzero(ros, name, value):
+    argv = node_command("plant_node") + ["--ros-args", "-p", f"{name}:={_param_literal(value)}"]
+    res = ros.run(argv, timeout=60)
+    assert res.returncode == 1, res.stdout + res.stderr
+    text = res.stdout + res.stderr
+    assert "invalid configuration" in text and name in text

@@ -1,0 +1,57 @@
+"""The MPC node flown by replayed odometry alone: no simulator, the path a real vehicle takes.
+
+A log holds the odometry of an offline paper episode (as ``plant_node`` publishes it);
+``replay_node`` republishes it and ``mpc_node`` answers every message. The commands must be
+the offline episode's inputs, message for message, with the odometry's stamps.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+
+from quad_mpc_ros.core.episode import run_episode
+from quad_mpc_ros.core.params import QuadParams
+from quad_mpc_ros.core.weights import PAPER_LEARNED
+from quad_mpc_ros.nodes import common
+from ros_helpers import ros  # noqa: F401  (fixture)
+from ros_node_helpers import Collector, outputs
+
+pytestmark = pytest.mark.ros
+STEPS = 30
+
+
+@pytest.fixture
+def odom_log(tmp_path):
+    from rclpy.serialization import serialize_message
+
+    from quad_mpc_ros.mcap_io import McapLogWriter
+
+    res = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=STEPS)
+    path = tmp_path / "odom.mcap"
+    dt_ns = common.seconds_to_ns(QuadParams().dt)
+    with McapLogWriter(path) as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry")
+        for k, x in enumerate(res.states[:STEPS]):
+            msg = common.state_to_odometry(x, common.ns_to_stamp(k * dt_ns))
+            w.write("/odom", serialize_message(msg), 10**9 + k * dt_ns)
+    return path, res
+
+
+def test_mpc_answers_replayed_odometry_like_the_offline_episode(ros, odom_log):  # noqa: F811
+    path, res = odom_log
+    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "publish_path": False})
+    node = ros.node("probe")
+    cmds = Collector(node, WrenchStamped, "/cmd/wrench")
+    ros.spin_until(cmds.connected, 20, "mpc_node's cmd/wrench", outputs(mpc))
+    replay = ros.start_node("replay_node", str(path), params={
+        "rate": 5.0, "wait_for_subscribers": 1, "wait_timeout": 20.0})
+    cmds.wait(ros, lambda c: len(c.by_stamp) >= STEPS, 30, f"{STEPS} commands",
+              outputs(mpc, replay))
+    assert replay.wait(30) == 0
+    dt_ns = common.seconds_to_ns(QuadParams().dt)
+    arm = QuadParams().l
+    for k in range(STEPS):
+        u = common.wrench_to_u(cmds.by_stamp[k * dt_ns], arm)
+        np.testing.assert_allclose(u, res.inputs[k], rtol=1e-9, atol=1e-9)
+    assert mpc.stop() == 0
