@@ -1,15 +1,29 @@
 """Benchmark 4: the ROS lockstep loop (``plant_node`` + ``mpc_node``, separate processes).
 
-The plant (lockstep, paper start, ``max_steps`` = n) and the MPC node (defaults: OSQP,
-paper-learned weights, target at the origin) run as two processes on a private ROS graph
-(own ``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``). A probe process subscribes
-to ``odom`` and ``cmd/wrench`` and stamps each arrival with a monotonic clock:
+The plant (lockstep, paper start, ``max_steps`` = n, ``autostart`` false) and the MPC node
+(defaults: DAQP, paper-learned weights, target at the origin) run as two processes on a private
+ROS graph (own ``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``). A probe process
+subscribes to ``odom`` and ``cmd/wrench``; once both nodes are connected it calls the plant's
+``reset``, which starts the one measured episode (so no message of an earlier episode mixes in).
+Every message is timed by its DDS *source timestamp* (the writer's system clock when the node
+published it; all processes share the clock), so the figures do not depend on when the probe
+itself gets a core:
 
-- latency of step k: arrival of the command stamped k minus arrival of odometry k at the probe
-  (the probe's own delivery delay appears in both and cancels to first order): this is the
-  odometry -> command path through the MPC node (deserialise, solve, publish);
-- real-time factor: n * dt of simulated time over the wall time from odometry 1 to odometry n
-  (step 0 is excluded: it waits for discovery).
+- latency of step k: source time of the command stamped k minus source time of odometry k:
+  the odometry -> command path through the MPC node (delivery, deserialise, convert, solve,
+  publish);
+- real-time factor: (n - 1) dt of simulated time over the source-time span from odometry 1 to
+  odometry n (step 0 is excluded: it may wait for discovery);
+- CPU time per step of each node process (``/proc``, user + system over the episode): on a
+  loaded machine the figure that depends least on what else runs.
+
+The probe's own arrival times give the same two figures as seen by a subscriber
+(``arrival_latency_ms``, ``arrival_real_time_factor``), for reference.
+
+Side by side: ``python bench/bench_ros.py --steps 1000 --repeat 3 --baseline DIR`` runs, for
+each variant and repetition, the node code found in ``DIR`` (a folder holding another copy of the
+``quad_mpc_ros`` package, put first on ``PYTHONPATH``; e.g. a copy of the tree before a change)
+and the working tree alternately, and prints both with the medians over repetitions.
 
 Environment ``BENCH_ROS_PROFILE=<folder>``: run each node under cProfile, writing
 ``<folder>/<node>.prof`` (to find where a step's time goes; the figures are then not quotable).
@@ -19,6 +33,7 @@ If the nodes cannot be imported or the loop does not run, the result says so
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -27,11 +42,38 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+DT_NS = 100_000_000
 
 
-def _probe(n: int, timeout: float) -> dict:
-    """Child process: the probe node; waits for odometry n; returns the raw figures."""
+def _stats_ms(values_s) -> dict:
+    """n, p50, p99, mean, max (ms) of durations in seconds."""
     import numpy as np
+
+    a = np.asarray(values_s, dtype=float) * 1e3
+    if a.size == 0:
+        return {"n": 0}
+    return {"n": int(a.size), "p50": float(np.percentile(a, 50)),
+            "p99": float(np.percentile(a, 99)), "mean": float(a.mean()), "max": float(a.max())}
+
+
+def _cpu_s(pids: list[int]) -> list[float]:
+    """User + system CPU time (s) used so far by each process (Linux /proc; NaN if unknown)."""
+    out = []
+    for pid in pids:
+        try:
+            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            out.append((int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK"))
+        except (OSError, IndexError, ValueError):
+            out.append(float("nan"))
+    return out
+
+
+def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
+    """Child process: the probe node; waits for odometry n; returns the raw figures.
+
+    ``pids``: plant and MPC node processes, whose CPU time over the episode is reported
+    (``cpu_ms_per_step``: CPU time per step, insensitive to how loaded the machine is).
+    """
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -42,51 +84,57 @@ def _probe(n: int, timeout: float) -> dict:
 
     rclpy.init()
     node = rclpy.create_node("bench_probe")
-    t_odom: dict[int, float] = {}
-    t_cmd: dict[int, float] = {}
+    # stamp (ns) -> (source time (s, system clock), arrival time (s, monotonic)); first one kept
+    odom: dict[int, tuple[float, float]] = {}
+    cmd: dict[int, tuple[float, float]] = {}
+    recording = [False]
 
-    def ns(stamp) -> int:
-        return stamp.sec * 1_000_000_000 + stamp.nanosec
+    def arrival(times: dict):
+        def cb(m, info) -> None:
+            if recording[0]:
+                s = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                times.setdefault(s, (info["source_timestamp"] * 1e-9, time.monotonic()))
+        return cb
 
-    def arrival(times: dict[int, float]):
-        return lambda m: times.setdefault(ns(m.header.stamp), time.monotonic())
-
-    node.create_subscription(Odometry, "odom", arrival(t_odom), CONTROL_QOS)
-    node.create_subscription(WrenchStamped, "cmd/wrench", arrival(t_cmd), CONTROL_QOS)
+    node.create_subscription(Odometry, "odom", arrival(odom), CONTROL_QOS)
+    node.create_subscription(WrenchStamped, "cmd/wrench", arrival(cmd), CONTROL_QOS)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    dt_ns = 100_000_000
     end = time.monotonic() + timeout
-    # the loop may run (or finish) before this probe is connected: once both publishers are
-    # matched, restart the episode with the plant's reset service and measure from step 0
+    # the plant has autostart false: once the controller and the plant are matched with this
+    # probe, start the episode with the plant's reset service and measure from step 0
     reset = node.create_client(Trigger, "reset")
     while time.monotonic() < end and not (
         reset.service_is_ready() and node.count_publishers("odom") >= 1
-        and node.count_publishers("cmd/wrench") >= 1
+        and node.count_publishers("cmd/wrench") >= 1 and node.count_subscribers("odom") >= 2
+        and node.count_subscribers("cmd/wrench") >= 1
     ):
         ex.spin_once(timeout_sec=0.05)
+    recording[0] = True
+    cpu0 = _cpu_s(pids or [])
     fut = reset.call_async(Trigger.Request())
-    t_odom.clear()
-    t_cmd.clear()
     ex.spin_until_future_complete(fut, timeout_sec=max(end - time.monotonic(), 0.1))
-    while time.monotonic() < end and (n * dt_ns) not in t_odom:
+    while time.monotonic() < end and (n * DT_NS) not in odom:
         ex.spin_once(timeout_sec=0.1)
+    cpu = [(b - a) * 1e3 / n for a, b in zip(cpu0, _cpu_s(pids or []))]
     node.destroy_node()
     rclpy.try_shutdown()
-    if n * dt_ns not in t_odom:
+    if n * DT_NS not in odom:
         return {"available": False, "reason": f"odometry {n} not seen within {timeout} s "
-                f"({len(t_odom)} odometry, {len(t_cmd)} commands seen)"}
-    lat = [t_cmd[s] - t_odom[s] for s in t_odom if s in t_cmd and s > 0]
-    wall = t_odom[n * dt_ns] - t_odom[dt_ns]
-    a = np.array(lat) * 1e3
+                f"({len(odom)} odometry, {len(cmd)} commands seen)"}
+    steps = [s for s in odom if s in cmd and s > 0]
+    sim = (n - 1) * DT_NS * 1e-9
+    wall = odom[n * DT_NS][0] - odom[DT_NS][0]
+    wall_arrival = odom[n * DT_NS][1] - odom[DT_NS][1]
     return {
         "available": True,
         "steps": n,
         "wall_s": wall,
-        "real_time_factor": (n - 1) * dt_ns * 1e-9 / wall,
-        "latency_ms": {"n": int(a.size), "p50": float(np.percentile(a, 50)),
-                       "p99": float(np.percentile(a, 99)), "mean": float(a.mean()),
-                       "max": float(a.max())},
+        "real_time_factor": sim / wall,
+        "latency_ms": _stats_ms([cmd[s][0] - odom[s][0] for s in steps]),
+        "arrival_real_time_factor": sim / wall_arrival,
+        "arrival_latency_ms": _stats_ms([cmd[s][1] - odom[s][1] for s in steps]),
+        "cpu_ms_per_step": dict(zip(("plant_node", "mpc_node"), cpu)),
     }
 
 
@@ -114,20 +162,50 @@ VARIANTS = {"defaults": [], "no_path_no_perturbation": ["publish_path:=false",
                                                          "publish_perturbation:=false"]}
 
 
-def run(quick: bool = False) -> dict:
-    """Run benchmark 4 for each of VARIANTS; returns {"variants": {name: figures}}."""
-    out: dict = {"variants": {}}
-    for name, params in VARIANTS.items():
-        out["variants"][name] = _run_one(quick, params)
-        r = out["variants"][name]
-        if not r.get("available") and "importable" in r.get("reason", ""):
-            return {"variants": {}, "available": False, "reason": r["reason"]}
+def run(quick: bool = False, steps: int | None = None, repeat: int = 1,
+        baseline: str | None = None) -> dict:
+    """Run benchmark 4 for each of VARIANTS; returns {"variants": {name: figures}}.
+
+    ``steps``: episode length (default 1000, 50 if ``quick``); ``repeat``: runs per variant
+    (alternated; the figures are the medians, every run is kept under ``runs``);
+    ``baseline``: also run the package copy in that folder, alternately, as ``<variant>@baseline``.
+    """
+    n = steps if steps is not None else (50 if quick else 1000)
+    codes = [("", None)] + ([("@baseline", baseline)] if baseline else [])
+    runs: dict[str, list[dict]] = {}
+    for _ in range(repeat):
+        for name, params in VARIANTS.items():
+            for suffix, path in codes:
+                r = _run_one(n, params, path)
+                if not r.get("available") and "importable" in r.get("reason", ""):
+                    return {"variants": {}, "available": False, "reason": r["reason"]}
+                runs.setdefault(name + suffix, []).append(r)
+    return {"variants": {k: _median_of(v) for k, v in runs.items()}}
+
+
+def _median_of(runs: list[dict]) -> dict:
+    """Medians of the figures over repeated runs (all runs kept under ``runs`` if > 1)."""
+    import numpy as np
+
+    ok = [r for r in runs if r.get("available")]
+    if not ok:
+        return runs[-1]
+    out = dict(ok[0])
+    for key in ("wall_s", "real_time_factor", "arrival_real_time_factor"):
+        out[key] = float(np.median([r[key] for r in ok]))
+    for key in ("latency_ms", "arrival_latency_ms", "cpu_ms_per_step"):
+        out[key] = {k: (float(np.median([r[key][k] for r in ok])) if k != "n" else
+                        int(sum(r[key][k] for r in ok))) for k in ok[0].get(key, {})}
+    if len(runs) > 1:
+        out["runs"] = runs
     return out
 
 
-def _run_one(quick: bool, mpc_params: list[str]) -> dict:
-    """One lockstep run: plant + mpc_node (with ``mpc_params``) + probe."""
-    n = 50 if quick else 1000
+def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
+    """One lockstep episode of ``n`` steps: plant + mpc_node (with ``mpc_params``) + probe.
+
+    ``code``: a folder holding the ``quad_mpc_ros`` package to run instead of the installed one.
+    """
     try:
         import quad_mpc_ros.nodes.mpc_node  # noqa: F401
         import quad_mpc_ros.nodes.plant_node  # noqa: F401
@@ -140,10 +218,14 @@ def _run_one(quick: bool, mpc_params: list[str]) -> dict:
     ensure_ament_prefix_path(environ=env)
     env["ROS_DOMAIN_ID"] = str(claim.domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if code:
+        env["PYTHONPATH"] = os.pathsep.join([str(Path(code).resolve())]
+                                            + [p for p in [env.get("PYTHONPATH")] if p])
     logs = Path(os.environ.get("TMPDIR", "/tmp"))
     procs = []
     try:
-        for exe, params in (("plant_node", [f"max_steps:={n}"]), ("mpc_node", mpc_params)):
+        for exe, params in (("plant_node", [f"max_steps:={n}", "autostart:=false"]),
+                            ("mpc_node", mpc_params)):
             prof = os.environ.get("BENCH_ROS_PROFILE")  # folder: cProfile each node into it
             wrap = ["-m", "cProfile", "-o", str(Path(prof) / f"{exe}.prof")] if prof else []
             argv = [sys.executable, *wrap, "-m", f"quad_mpc_ros.nodes.{exe}", "--ros-args"]
@@ -152,7 +234,8 @@ def _run_one(quick: bool, mpc_params: list[str]) -> dict:
             log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")
             procs.append((subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log))
         child = subprocess.run(
-            [sys.executable, str(Path(__file__).resolve()), "--probe", str(n)],
+            [sys.executable, str(Path(__file__).resolve()), "--probe", str(n),
+             *(str(p.pid) for p, _ in procs)],
             env=env, capture_output=True, text=True, timeout=120 + n * 0.5,
         )
         if child.returncode != 0:
@@ -171,11 +254,45 @@ def _run_one(quick: bool, mpc_params: list[str]) -> dict:
             log.close()
         claim.release()
     res["domain_id"] = claim.domain_id
+    if code:
+        res["code"] = str(code)
     return res
 
 
+def table(result: dict) -> str:
+    """A markdown table of the variants of one :func:`run` result."""
+    rows = ["| variant | real-time factor | latency p50 (ms) | latency p99 (ms) "
+            "| CPU ms/step plant, mpc | runs |", "|---|---|---|---|---|---|"]
+    for name, r in result.get("variants", {}).items():
+        if not r.get("available"):
+            rows.append(f"| {name} | n/a: {r.get('reason', '')} | | | |")
+            continue
+        lat = r["latency_ms"]
+        cpu = r.get("cpu_ms_per_step", {})
+        rows.append(f"| {name} | {r['real_time_factor']:.1f}x | {lat['p50']:.2f} | "
+                    f"{lat['p99']:.2f} | {cpu.get('plant_node', float('nan')):.2f}, "
+                    f"{cpu.get('mpc_node', float('nan')):.2f} | {len(r.get('runs', [r]))} |")
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI: see the module docstring."""
+    ap = argparse.ArgumentParser(description="ROS lockstep benchmark (side by side)")
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--baseline", default=None, help="folder holding a quad_mpc_ros copy")
+    ap.add_argument("--json", default=None, help="also write the result here")
+    a = ap.parse_args(argv)
+    res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline)
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+    print(table(res))
+    return 0
+
+
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--probe":
-        print(json.dumps(_probe(int(sys.argv[2]), timeout=60 + int(sys.argv[2]) * 0.3)))
+    if len(sys.argv) >= 3 and sys.argv[1] == "--probe":
+        print(json.dumps(_probe(int(sys.argv[2]), timeout=60 + int(sys.argv[2]) * 0.3,
+                                pids=[int(a) for a in sys.argv[3:]])))
     else:
-        print(json.dumps(run(quick=True), indent=1))
+        sys.exit(main())

@@ -48,6 +48,8 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import pytest
 
+from quad_mpc_ros.commands.bringup import param_literal as _param_literal  # noqa: F401
+
 DOMAIN_MIN, DOMAIN_MAX = 1, 101
 LOCK_DIR = Path(tempfile.gettempdir()) / "quad_mpc_ros_ros_domains"
 FASTDDS_PROFILE_ENVS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")  # 2.x, 3.x
@@ -178,17 +180,6 @@ def node_command(executable: str) -> list[str]:
     if found:
         return [sys.executable, found]
     return [sys.executable, "-m", f"quad_mpc_ros.nodes.{executable}"]
-
-
-def _param_literal(value: Any) -> str:
-    """A value as a ``-p name:=value`` literal (YAML: lists, bools, numbers, strings)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_param_literal(v) for v in value) + "]"
-    if isinstance(value, str):
-        return "'" + value.replace("'", "''") + "'"
-    return repr(value)
 
 
 class NodeProcess:

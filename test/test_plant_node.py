@@ -84,8 +84,10 @@ def test_lockstep_steps_exactly_and_reset_restarts(ros):
     want = _expected(hover_state(start, 0.3), [_u(k) for k in range(4)])
     for k in range(5):
         np.testing.assert_allclose(got[k], want[k], rtol=0, atol=1e-12)
-    clock_ns = {common.stamp_to_ns(m.clock) for m in clock.messages}
-    assert {k * DT_NS for k in range(5)} <= clock_ns
+    # /clock is another topic: its message for a step may arrive just after that step's odom
+    want_clock = {k * DT_NS for k in range(5)}
+    ros.spin_until(lambda: want_clock <= {common.stamp_to_ns(m.clock) for m in clock.messages},
+                   10, "/clock for steps 0..4", outputs(plant))
     first = ctl.odom.by_stamp[DT_NS]
     assert first.header.frame_id == "world" and first.child_frame_id == "base_link"
 

@@ -69,12 +69,12 @@ def register(subparsers) -> None:
 
 
 # ---- processes --------------------------------------------------------------------------
-def _literal(value: Any) -> str:
-    """A ``-p name:=value`` literal (YAML)."""
+def param_literal(value: Any) -> str:
+    """A value as a ``-p name:=value`` literal (YAML: lists, bools, numbers, strings)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_literal(v) for v in value) + "]"
+        return "[" + ", ".join(param_literal(v) for v in value) + "]"
     if isinstance(value, str):
         return "'" + value.replace("'", "''") + "'"
     return repr(value)
@@ -93,7 +93,7 @@ def node_argv(
     for f in params_files:
         argv += ["--params-file", str(f)]
     for key, value in (overrides or {}).items():
-        argv += ["-p", f"{key}:={_literal(value)}"]
+        argv += ["-p", f"{key}:={param_literal(value)}"]
     return argv
 
 
@@ -153,9 +153,25 @@ class NodeSuite:
         return [n for n in self.nodes if n.returncode is not None and not n.stop_requested]
 
     def stop(self) -> dict[str, int]:
-        """Stop every node (SIGINT, then SIGTERM, then SIGKILL); returns name -> exit code."""
+        """Stop every node (SIGINT, then SIGTERM, then SIGKILL); returns name -> exit code.
+
+        The recorder goes last, once the nodes it records have exited, so that what they
+        published last is in the log too.
+        """
+        producers = [n for n in self.nodes if n.name != "recorder"]
+        self._stop_group(producers)
+        self._stop_group([n for n in self.nodes if n.name == "recorder"])
+        for n in self.nodes:
+            if n.returncode is None:
+                n.proc.wait()
+            if n.log is not None:
+                n.log.close()
+        return {n.name: n.returncode for n in self.nodes}
+
+    def _stop_group(self, nodes: list) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL to ``nodes``, each followed by stop_timeout s."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            running = [n for n in self.nodes if n.returncode is None]
+            running = [n for n in nodes if n.returncode is None]
             if not running:
                 break
             for n in running:
@@ -171,12 +187,6 @@ class NodeSuite:
                     n.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for n in self.nodes:
-            if n.returncode is None:
-                n.proc.wait()
-            if n.log is not None:
-                n.log.close()
-        return {n.name: n.returncode for n in self.nodes}
 
 
 class StopFlag:

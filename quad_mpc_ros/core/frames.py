@@ -33,6 +33,8 @@ GIMBAL_EPS = 1e-9
 
 
 def _vec(v: Sequence[float], n: int, name: str) -> tuple[float, ...]:
+    if type(v) in (list, tuple) and len(v) == n and all(type(e) is float for e in v):
+        return tuple(v)  # fast path (the nodes' per-message calls): already n floats
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} entries, got shape {np.shape(v)}")
@@ -77,17 +79,22 @@ def quaternion_to_euler(quat: Sequence[float]) -> np.ndarray:
 
 def rotation_matrix(euler: Sequence[float]) -> np.ndarray:
     """R_EB = Rz(psi) Ry(theta) Rx(phi), (3, 3): body-frame vectors -> world (ENU) frame."""
-    phi, theta, psi = _vec(euler, 3, "euler")
+    return _rotation(*_vec(euler, 3, "euler"))
+
+
+def _rotation(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Float version of :func:`rotation_matrix` (no checks), (3, 3)."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cs, ss = math.cos(psi), math.sin(psi)
+    # built flat and reshaped: numpy converts a flat list far faster than a nested one
     return np.array(
         [
-            [cs * ct, cs * st * sf - ss * cf, cs * st * cf + ss * sf],
-            [ss * ct, ss * st * sf + cs * cf, ss * st * cf - cs * sf],
-            [-st, ct * sf, ct * cf],
+            cs * ct, cs * st * sf - ss * cf, cs * st * cf + ss * sf,
+            ss * ct, ss * st * sf + cs * cf, ss * st * cf - cs * sf,
+            -st, ct * sf, ct * cf,
         ]
-    )
+    ).reshape(3, 3)
 
 
 def world_to_body_velocity(euler: Sequence[float], v_world: Sequence[float]) -> np.ndarray:
@@ -103,7 +110,11 @@ def body_to_world_velocity(euler: Sequence[float], v_body: Sequence[float]) -> n
 def euler_rates_to_body_rates(euler: Sequence[float], euler_rates: Sequence[float]) -> np.ndarray:
     """Euler rates (phid, thetad, psid) in rad/s -> body angular velocity (p, q, r), (3,)."""
     phi, theta, _ = _vec(euler, 3, "euler")
-    dphi, dtheta, dpsi = _vec(euler_rates, 3, "euler_rates")
+    return _body_rates(phi, theta, *_vec(euler_rates, 3, "euler_rates"))
+
+
+def _body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> np.ndarray:
+    """Float version of :func:`euler_rates_to_body_rates` (no checks), (3,)."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     return np.array(
@@ -121,7 +132,11 @@ def body_rates_to_euler_rates(euler: Sequence[float], body_rates: Sequence[float
     Raises ValueError at gimbal lock (|cos(theta)| < GIMBAL_EPS).
     """
     phi, theta, _ = _vec(euler, 3, "euler")
-    p, q, r = _vec(body_rates, 3, "body_rates")
+    return _euler_rates(phi, theta, *_vec(body_rates, 3, "body_rates"))
+
+
+def _euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> np.ndarray:
+    """Float version of :func:`body_rates_to_euler_rates` (ValueError at gimbal lock), (3,)."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     if abs(ct) < GIMBAL_EPS:
@@ -139,12 +154,12 @@ def state_to_odometry(x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.nd
     (REP-147 twist).
     """
     s = _vec(x, 12, "x")
-    euler = s[3:6]
+    phi, theta, psi = s[3:6]
     return (
         np.array(s[0:3]),
-        euler_to_quaternion(euler),
-        world_to_body_velocity(euler, s[6:9]),
-        euler_rates_to_body_rates(euler, s[9:12]),
+        np.array(quaternion_tuple(phi, theta, psi)),
+        _rotation(phi, theta, psi).T @ np.array(s[6:9]),  # v_B = R^T xi_dot
+        _body_rates(phi, theta, *s[9:12]),
     )
 
 
@@ -159,12 +174,12 @@ def odometry_to_state(
     The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValueError on a
     zero/non-finite quaternion or at gimbal lock.
     """
-    euler = quaternion_to_euler(quaternion)
+    phi, theta, psi = quaternion_to_euler(quaternion).tolist()
     out = np.empty(12)
     out[0:3] = _vec(position, 3, "position")
-    out[3:6] = euler
-    out[6:9] = body_to_world_velocity(euler, v_body)
-    out[9:12] = body_rates_to_euler_rates(euler, omega_body)
+    out[3:6] = (phi, theta, psi)
+    out[6:9] = _rotation(phi, theta, psi) @ np.array(_vec(v_body, 3, "v_body"))  # xi_dot = R v_B
+    out[9:12] = _euler_rates(phi, theta, *_vec(omega_body, 3, "omega_body"))
     return out
 
 
