@@ -1,7 +1,7 @@
-"""Plots of the FALA tuning (paper Fig. 2, cost per iteration) and of the comparison (Fig. 5).
+"""Plots of a FALA tuning run (paper Fig. 2, cost per iteration) from its output files.
 
-matplotlib (Agg backend) is imported inside the functions, so importing this module is cheap.
-Inputs are the files written by :func:`quad_mpc_ros.core.tuning.run_tuning`.
+Inputs are the files written by :func:`quad_mpc_ros.core.tuning.run_tuning`; the drawing is
+:mod:`quad_mpc_ros.plots` (the same code serves ``simulate``, ``compare`` and ``report``).
 """
 from __future__ import annotations
 
@@ -13,19 +13,11 @@ from typing import Sequence
 import numpy as np
 
 from .core.tuning import HISTORY_FILE, PROBABILITIES_FILE
+from .plots import _pyplot, _save, plot_probabilities
 
 FIG2_FILE = "fig2_probabilities.png"
 COST_FILE = "cost_per_iteration.png"
 FIG5_FILE = "fig5_accumulated_error.png"
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def read_csv_columns(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -56,7 +48,6 @@ def plot_fig2(
     it = cols["iteration"]
     ckpt = load_checkpoint(out)
     actions = ckpt["settings"]["fala"]["actions"] if ckpt else FalaConfig().actions
-    from .plots import plot_probabilities
 
     names = list(automata)
     series = []
@@ -94,8 +85,4 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     ax.set_title("Episode cost per FALA iteration (eq. 14)")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    dest = Path(path) if path is not None else out / COST_FILE
-    fig.savefig(dest, dpi=120)
-    plt.close(fig)
-    return dest
+    return _save(fig, Path(path) if path is not None else out / COST_FILE)
