@@ -106,7 +106,8 @@ class ProgressLine:
 
     def __call__(self, info) -> None:
         now = time.monotonic()
-        if now - self._last < self.interval and not info.fala.converged:
+        last = info.fala.converged or info.fala.iteration >= info.max_iterations
+        if now - self._last < self.interval and not last:  # the final state is always shown
             return
         self._last = now
         fala = info.fala
