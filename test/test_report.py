@@ -55,6 +55,12 @@ def test_report_reproduces_episode_cost_and_figures(flight_log, tmp_path):
     assert summary["final_position_error_m"] == pytest.approx(res.tracking_error[-1], rel=1e-9)
     assert summary["max_stage_cost"] == pytest.approx(res.stage_costs.max())
     assert summary["duration_s"] == pytest.approx(4.0)
+    from quad_mpc_ros.commands.report import read_flight
+    from quad_mpc_ros.mcap_io.reader import open_log
+
+    flight = read_flight(open_log(path))
+    np.testing.assert_allclose(flight["g0_time"], flight["time"][:-1])  # sim time, not wall
+    np.testing.assert_allclose(flight["g0"], res.perturbations[:, 0, :])
     for name in ("fig3_position.png", "fig4_stage_cost.png", "fig5_accumulated_error.png",
                  "fig6_perturbations.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -50,7 +50,10 @@ def _kv(status) -> dict[str, str]:
 
 def read_flight(reader, namespace: str = "") -> dict:
     """Arrays of one flight from an open LogReader: time (s), positions (T, 3), targets (T, 3),
-    stage cost, g_0 (with their own times), probabilities (K, 16, 10)."""
+    stage cost, g_0 (with their own times), probabilities (K, 16, 10).
+
+    ``mpc/perturbation`` has no header: each message gets the stamp of the latest odometry
+    received before it (log-time order), the state it was planned from."""
     topics = reader.topics
     odom = _topic(topics, "odom", "nav_msgs/msg/Odometry", namespace)
     if odom is None:
@@ -88,8 +91,9 @@ def read_flight(reader, namespace: str = "") -> dict:
                     pass
         elif msg.topic == pert:
             data = np.asarray(m.data, dtype=float)
-            if data.size >= 4:
-                t_pert.append(msg.log_time * 1e-9)
+            if data.size >= 4 and t_odom:
+                # no header: the plan answers the latest odometry received before it
+                t_pert.append(t_odom[-1])
                 g0.append(data.reshape(-1, 4)[0])
         elif msg.topic == probs:
             data = np.asarray(m.data, dtype=float)
@@ -109,7 +113,7 @@ def read_flight(reader, namespace: str = "") -> dict:
     out.update(
         time=time, positions=positions, targets=targets,
         stage_time=np.asarray(t_stat) - t0, stage_cost=np.asarray(stage),
-        g0_time=(np.asarray(t_pert) - t_pert[0]) if t_pert else np.zeros(0),
+        g0_time=np.asarray(t_pert) - t0,
         g0=np.asarray(g0).reshape(-1, 4), probabilities=np.asarray(prob_rows).reshape(-1, 16, 10),
     )
     return out
