@@ -79,3 +79,34 @@ def test_report_bad_files(tmp_path, capsys):
     assert main(["report", str(tmp_path / "missing.mcap"), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert "missing.mcap" in err and "Traceback" not in err
+
+
+def test_multi_episode_log_is_split_at_resets(tmp_path):
+    """A tuning log: sim time restarts at every plant reset; each episode is reported alone."""
+    ensure_ament_prefix_path()
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from quad_mpc_ros.core.weights import TRIAL_AND_ERROR
+    from quad_mpc_ros.mcap_io import McapLogWriter
+
+    runs = [run_episode(ws.q, ws.r, steps=20) for ws in (PAPER_LEARNED, TRIAL_AND_ERROR)]
+    path = tmp_path / "tuning.mcap"
+    log_ns = 10**9
+    with McapLogWriter(path) as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry")
+        for res in runs:
+            for k, x in enumerate(res.states):
+                od = Odometry()
+                od.header.stamp.sec, od.header.stamp.nanosec = divmod(k * 100_000_000, 10**9)
+                od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = (
+                    map(float, x[:3]))
+                log_ns += 1_000_000
+                w.write("/odom", serialize_message(od), log_ns)
+    for episode, res in ((0, runs[0]), (-1, runs[1]), (1, runs[1])):
+        out = tmp_path / f"ep{episode}"
+        assert main(["report", str(path), "--out", str(out), "--episode", str(episode)]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["episodes"] == 2 and summary["odom_messages"] == 21
+        assert summary["cost"] == pytest.approx(res.cost, rel=1e-9)
+    assert main(["report", str(path), "--out", str(tmp_path / "x"), "--episode", "2"]) == 1

@@ -7,8 +7,10 @@ Reads (by topic-name suffix, so a namespaced vehicle works; ``--namespace`` pick
 (Float64MultiArray (16, 10)) -> Fig. 2 for a tuning log. Times are the message header stamps
 (simulated time in lockstep) relative to the first odometry message.
 
-Tracking error e(t) = ||xi(t) - xi_target(t)||, cost = sum of e^2 over the odometry messages after
-the first (eq. 14: t = 1..Nt, the first message is the initial state).
+A log may hold several episodes (a tuning run resets the plant, restarting sim time at 0): the
+figures and summary are of one (``--episode``, default the last); Fig. 2 uses the whole log.
+Tracking error e(t) = ||xi(t) - xi_target(t)||, cost = sum of e^2 over the episode's odometry
+messages after the first (eq. 14: t = 1..Nt, the first message is the initial state).
 """
 from __future__ import annotations
 
@@ -25,6 +27,8 @@ def register(subparsers) -> None:
     p.add_argument("log", help="MCAP log (from recorder_node / quad-mpc bringup --record)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--namespace", default="", help="vehicle namespace to report (default: any)")
+    p.add_argument("--episode", type=int, default=-1,
+                   help="which episode of a multi-episode (tuning) log: 0, 1, ... or -1 = last")
     p.add_argument("--allow-truncated", action="store_true",
                    help="read the complete chunks of a log cut short by a crash")
     p.set_defaults(func=run)
@@ -48,12 +52,22 @@ def _kv(status) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
 
-def read_flight(reader, namespace: str = "") -> dict:
-    """Arrays of one flight from an open LogReader: time (s), positions (T, 3), targets (T, 3),
-    stage cost, g_0 (with their own times), probabilities (K, 16, 10).
+def _episode_starts(stamps: list[float]) -> list[int]:
+    """Indices where an episode starts: the first message and every stamp that goes back in
+    time (the plant's ``reset`` restarts sim time, e.g. once per tuning iteration)."""
+    return [0] + [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1]]
 
-    ``mpc/perturbation`` has no header: each message gets the stamp of the latest odometry
-    received before it (log-time order), the state it was planned from."""
+
+def read_flight(reader, namespace: str = "", episode: int = -1) -> dict:
+    """Arrays of one flight (episode) from an open LogReader.
+
+    Returns time (s, from the episode's first odometry), positions (T, 3), targets (T, 3),
+    stage cost and g_0 with their times, probabilities (K, 16, 10) over the whole log, and
+    ``episodes`` (how many the log holds). ``episode`` selects one (Python index; default
+    the last). Status and perturbation messages belong to the episode whose odometry they
+    follow in log time; ``mpc/perturbation`` has no header, so each gets the stamp of the
+    latest odometry received before it, the state it was planned from.
+    """
     topics = reader.topics
     odom = _topic(topics, "odom", "nav_msgs/msg/Odometry", namespace)
     if odom is None:
@@ -62,16 +76,14 @@ def read_flight(reader, namespace: str = "") -> dict:
     status = _topic(topics, "mpc/status", "diagnostic_msgs/msg/DiagnosticArray", namespace)
     pert = _topic(topics, "mpc/perturbation", "std_msgs/msg/Float64MultiArray", namespace)
     probs = _topic(topics, "fala/probabilities", "std_msgs/msg/Float64MultiArray", namespace)
-    out: dict = {"topics": {t: i.message_count for t, i in topics.items()}, "odom_topic": odom}
-    t_odom, pos = [], []
-    t_stat, stage, tgt_t, tgt = [], [], [], []
-    t_pert, g0 = [], []
-    prob_rows = []
+    odom_log, t_odom, pos = [], [], []
+    stat, tgt, perts, prob_rows = [], [], [], []  # (log time, stamp, value)
     wanted = [t for t in (odom, status, pert, probs) if t]
     for msg in reader.messages(wanted):
         m = reader.decode(msg)
         if msg.topic == odom:
             p = m.pose.pose.position
+            odom_log.append(msg.log_time)
             t_odom.append(_stamp(m.header))
             pos.append((p.x, p.y, p.z))
         elif msg.topic == status and m.status:
@@ -81,42 +93,58 @@ def read_flight(reader, namespace: str = "") -> dict:
             except ValueError:
                 sc = float("nan")
             if np.isfinite(sc):
-                t_stat.append(_stamp(m.header))
-                stage.append(sc)
+                stat.append((msg.log_time, _stamp(m.header), sc))
             if "target" in kv:
                 try:
-                    tgt.append(list(ast.literal_eval(kv["target"]))[:3])
-                    tgt_t.append(_stamp(m.header))
+                    tgt.append((msg.log_time, _stamp(m.header), list(ast.literal_eval(kv["target"]))[:3]))
                 except (ValueError, SyntaxError):
                     pass
         elif msg.topic == pert:
             data = np.asarray(m.data, dtype=float)
             if data.size >= 4 and t_odom:
-                # no header: the plan answers the latest odometry received before it
-                t_pert.append(t_odom[-1])
-                g0.append(data.reshape(-1, 4)[0])
+                perts.append((msg.log_time, t_odom[-1], data.reshape(-1, 4)[0]))
         elif msg.topic == probs:
             data = np.asarray(m.data, dtype=float)
             if data.size == 160:
                 prob_rows.append(data.reshape(16, 10))
     if not t_odom:
         raise ValueError(f"{reader.path}: the odometry topic {odom} has no messages")
-    t0 = t_odom[0]
-    time = np.asarray(t_odom) - t0
-    positions = np.asarray(pos)
+    starts = _episode_starts(t_odom)
+    try:
+        first = starts[episode]
+    except IndexError:
+        raise ValueError(f"{reader.path}: episode {episode} not in the log "
+                         f"({len(starts)} episodes)") from None
+    nxt = starts[starts.index(first) + 1] if first != starts[-1] else len(t_odom)
+    lo = odom_log[first]
+    hi = odom_log[nxt] if nxt < len(t_odom) else float("inf")
+
+    def within(rows):
+        return [r for r in rows if lo <= r[0] < hi]
+
+    t0 = t_odom[first]
+    time = np.asarray(t_odom[first:nxt]) - t0
+    positions = np.asarray(pos[first:nxt])
     # target at each odometry time: the latest reported before it (origin before any report)
     targets = np.zeros_like(positions)
-    if tgt:
-        tt, tv = np.asarray(tgt_t) - t0, np.asarray(tgt, dtype=float)
+    tg = within(tgt)
+    if tg:
+        tt = np.asarray([r[1] for r in tg]) - t0
+        tv = np.asarray([r[2] for r in tg], dtype=float)
         idx = np.searchsorted(tt, time, side="right") - 1
         targets[idx >= 0] = tv[idx[idx >= 0]]
-    out.update(
-        time=time, positions=positions, targets=targets,
-        stage_time=np.asarray(t_stat) - t0, stage_cost=np.asarray(stage),
-        g0_time=np.asarray(t_pert) - t0,
-        g0=np.asarray(g0).reshape(-1, 4), probabilities=np.asarray(prob_rows).reshape(-1, 16, 10),
-    )
-    return out
+    st, pe = within(stat), within(perts)
+    return {
+        "topics": {t: i.message_count for t, i in topics.items()},
+        "odom_topic": odom,
+        "episodes": len(starts),
+        "time": time, "positions": positions, "targets": targets,
+        "stage_time": np.asarray([r[1] for r in st]) - t0,
+        "stage_cost": np.asarray([r[2] for r in st]),
+        "g0_time": np.asarray([r[1] for r in pe]) - t0,
+        "g0": np.asarray([r[2] for r in pe]).reshape(-1, 4),
+        "probabilities": np.asarray(prob_rows).reshape(-1, 16, 10),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     from ..mcap_io.reader import open_log
 
     reader = open_log(args.log, allow_truncated=args.allow_truncated)
-    flight = read_flight(reader, args.namespace)
+    flight = read_flight(reader, args.namespace, args.episode)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t, pos, tgt = flight["time"], flight["positions"], flight["targets"]
@@ -147,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         "complete_log": bool(reader.complete),
         "topics": flight["topics"],
         "odom_topic": flight["odom_topic"],
+        "episodes": flight["episodes"],
+        "episode": args.episode if args.episode >= 0 else flight["episodes"] + args.episode,
         "odom_messages": int(len(t)),
         "duration_s": float(t[-1]) if len(t) else 0.0,
         "cost": float(np.sum(err[1:] ** 2)),
