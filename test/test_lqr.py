@@ -26,3 +26,12 @@ def test_shape_mismatch(params):
     a, b = hover_model(params)
     with pytest.raises(ValueError, match="shape"):
         stabilizing_gain(a, b, np.ones(11), np.ones(4))
+
+
+def test_unregulated_mode_is_rejected(params):
+    # yaw and yaw rate unpenalised, yaw torque free: the yaw mode is left at eigenvalue 1
+    a, b = hover_model(params)
+    q = np.ones(12)
+    q[[5, 11]] = 0.0
+    with pytest.raises(ValueError, match="no stabilising law"):
+        stabilizing_gain(a, b, q, np.array([10.0, 0.0, 0.0, 0.0]))

@@ -242,3 +242,17 @@ def test_reset_equals_a_fresh_mpc(paper_start):
     assert a.method == b.method == "qp"
     np.testing.assert_array_equal(a.u, b.u)
     assert a.iterations == b.iterations
+
+
+def test_check_weights_reports_unusable_sets_and_changes_nothing():
+    mpc = MPC()
+    k = mpc.gain.copy()
+    q = np.ones(12)
+    q[[5, 11]] = 0.0
+    with pytest.raises(ValueError, match="stabilising"):
+        mpc.check_weights(q, np.array([10.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="stabilising"):
+        mpc.set_weights(q, np.array([10.0, 0.0, 0.0, 0.0]))
+    mpc.check_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)  # a usable set passes
+    np.testing.assert_array_equal(mpc.gain, k)
+    np.testing.assert_array_equal(mpc.q, PAPER_LEARNED.q)

@@ -210,6 +210,8 @@ def test_live_weight_change_and_rejection(probe):
         ({"r_weights": [1.0, math.nan, 1.0, 1.0]}, "finite"),
         ({"q_weights": [0.0] * 12}, "all zero"),
         ({"q_weights": "abc"}, "list of numbers"),
+        # valid numbers, but yaw and its rate unpenalised with free torques: no stabilising law
+        ({"q_weights": [1.0] * 5 + [0.0] + [1.0] * 5 + [0.0]}, "stabilising"),
     ]
     for values, reason in bad:
         (r,) = probe.set(**values)

@@ -82,7 +82,8 @@ def test_report_bad_files(tmp_path, capsys):
 
 
 def test_multi_episode_log_is_split_at_resets(tmp_path):
-    """A tuning log: sim time restarts at every plant reset; each episode is reported alone."""
+    """A tuning log: sim time restarts at every plant reset; each episode is reported alone,
+    and a step the plant offered twice (lockstep retry, same stamp) counts once."""
     ensure_ament_prefix_path()
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
@@ -96,7 +97,7 @@ def test_multi_episode_log_is_split_at_resets(tmp_path):
     with McapLogWriter(path) as w:
         w.add_topic("/odom", "nav_msgs/msg/Odometry")
         for res in runs:
-            for k, x in enumerate(res.states):
+            for k, x in [(0, res.states[0])] + list(enumerate(res.states)):  # step 0 re-offered
                 od = Odometry()
                 od.header.stamp.sec, od.header.stamp.nanosec = divmod(k * 100_000_000, 10**9)
                 od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = (

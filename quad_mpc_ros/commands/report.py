@@ -82,9 +82,12 @@ def read_flight(reader, namespace: str = "", episode: int = -1) -> dict:
     for msg in reader.messages(wanted):
         m = reader.decode(msg)
         if msg.topic == odom:
+            stamp = _stamp(m.header)
+            if t_odom and stamp == t_odom[-1]:
+                continue  # the same step offered again (lockstep retry): counted once
             p = m.pose.pose.position
             odom_log.append(msg.log_time)
-            t_odom.append(_stamp(m.header))
+            t_odom.append(stamp)
             pos.append((p.x, p.y, p.z))
         elif msg.topic == status and m.status:
             kv = _kv(m.status[0])

@@ -8,6 +8,9 @@ from scipy.linalg import solve_discrete_are
 #: (the paper's eq. 21 has R = diag(10, 0, 0, 0)) still give a well-posed Riccati equation
 #: (SPEC 5 choice). The QP keeps R_i as given.
 DARE_EPSILON = 1e-6
+#: Largest closed-loop spectral radius accepted as stabilising: weights that leave a mode
+#: unregulated (e.g. a zero weight on yaw and its rate) give a radius of 1 to rounding.
+STABLE_RADIUS = 1.0 - 1e-9
 
 
 def stabilizing_gain(
@@ -16,7 +19,8 @@ def stabilizing_gain(
     """LQR gain K (m, n) and DARE solution P (n, n) for x+ = A x + B u, cost sum x'Qx + u'Ru.
 
     a: (n, n); b: (n, m); q: (n,) diagonal of Q or (n, n); r: (m,) diagonal of R or (m, m).
-    ``epsilon`` * I is added to R before solving (see DARE_EPSILON). u = -K x is stabilising.
+    ``epsilon`` * I is added to R before solving (see DARE_EPSILON). Raises ValueError when
+    u = -K x is not stabilising (spectral radius of A - B K >= STABLE_RADIUS).
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -31,4 +35,10 @@ def stabilizing_gain(
     p = solve_discrete_are(a, b, qm, rr)
     p = 0.5 * (p + p.T)
     k = np.linalg.solve(rr + b.T @ p @ b, b.T @ p @ a)
+    radius = float(np.max(np.abs(np.linalg.eigvals(a - b @ k))))
+    if not radius < STABLE_RADIUS:
+        raise ValueError(
+            f"weights give no stabilising law: spectral radius of A - B K is {radius:.12g} "
+            "(a state the weights leave unpenalised is not regulated)"
+        )
     return k, p

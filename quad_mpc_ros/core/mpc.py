@@ -188,6 +188,15 @@ class MPC:
         self.q, self.r = q, r
         self._prev_g = None
 
+    def check_weights(self, q: np.ndarray, r: np.ndarray, yaw: float | None = None) -> None:
+        """Raise ValueError with the reason when (q, r) cannot make this MPC: invalid values,
+        no stabilising LQR law, or a singular QP Hessian. Changes nothing (costs one build).
+
+        yaw: hover heading to check at (rad), default the current one.
+        """
+        q, r = validate_weights(q, r)
+        self._build(q, r, self._yaw if yaw is None else float(yaw))
+
     def reset(self) -> None:
         """Forget the previous plan and the QP back-ends' state (warm start, active set).
 
@@ -245,7 +254,13 @@ class MPC:
         w = sx.T @ qsx + ux.T @ rux
         # G* = -H^-1 F dX0 by Cholesky, H = L L', and two triangular solves (measured faster
         # than scipy's cho_solve / potrs with a threaded OpenBLAS on a busy machine)
-        chol = np.linalg.cholesky(h)
+        try:
+            chol = np.linalg.cholesky(h)
+        except np.linalg.LinAlgError:
+            raise ValueError(
+                "weights make the QP Hessian singular (not positive definite): some input "
+                "direction costs nothing over the horizon; raise the zero weights"
+            ) from None
         m_unc = -scipy.linalg.solve_triangular(
             chol.T, scipy.linalg.solve_triangular(chol, f, lower=True), lower=False
         )

@@ -67,8 +67,6 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core import frames
-from ..core.linearize import hover_model
-from ..core.lqr import stabilizing_gain
 from ..core.mpc import MPC, MpcOptions, MpcSolution
 from ..core.weights import PAPER_LEARNED, validate_weights
 from . import common
@@ -198,9 +196,7 @@ class MpcNode(Node):
                     target = self._parse_target(p.value)
             if names & {"q_weights", "r_weights"}:
                 q, r = validate_weights(q, r)
-                a, b = hover_model(self.params, self.mpc.dt, self.mpc.options.discretization,
-                                   float(self._target[3] if target is None else target[3]))
-                stabilizing_gain(a, b, q, r, self.mpc.options.dare_epsilon)
+                self.mpc.check_weights(q, r, float(self._target[3] if target is None else target[3]))
         except (ValueError, np.linalg.LinAlgError) as exc:
             reason = f"rejected: {exc}"
             self.get_logger().warn(f"parameter change {sorted(names)} {reason}")
