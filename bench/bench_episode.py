@@ -97,6 +97,13 @@ def run(quick: bool = False) -> dict:
     m = MPC()
     res["mpc_build"] = stats_us(time_calls(lambda: m.set_weights(PAPER_LEARNED.q, PAPER_LEARNED.r),
                                            max(reps, 5)))
+
+    def build_and_prepare() -> None:
+        m.set_weights(PAPER_LEARNED.q, PAPER_LEARNED.r)
+        m.prepare()
+
+    # what mpc_node pays per weight change: the matrices plus the QP back-end's set-up
+    res["mpc_build_prepared"] = stats_us(time_calls(build_and_prepare, max(reps, 5)))
     res["episodes"] = {}
     for name, (q, r) in {"paper_learned": (PAPER_LEARNED.q, PAPER_LEARNED.r),
                          "aggressive": (AGGRESSIVE_Q, AGGRESSIVE_R)}.items():

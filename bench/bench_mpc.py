@@ -12,6 +12,10 @@ aggressive weights, bounds active) this times, side by side in one run:
   updated per step (as the MPC does); Clarabel set up per step (its data update needs the same
   sparsity and a fresh solve anyway).
 
+``MPC.solve`` is timed after ``MPC.prepare()`` (the QP back-end set up when the weights are
+set, as ``mpc_node`` does; the set-up per weight set is benchmark 2's "MPC set-up"), and the
+bare solvers are likewise set up before their timed loop.
+
 Solution check: each solver's applied input U_0 = Ue - K dX0 + g_0 agrees with ``MPC.solve``'s
 within ``U_TOL`` (N, N m). Overhead: ``MPC.solve`` over the bare call of its own back-end, on the
 steps where the MPC runs the QP (the closed-form steps have no solver call to compare with).
@@ -173,6 +177,7 @@ def run(quick: bool = False) -> dict:
         for rep in range(reps):
             for label, solver in (("mpc_solve_osqp", "osqp"), ("mpc_solve_daqp", "daqp")):
                 m = MPC(q=q, r=r, options=MpcOptions(solver=solver))
+                m.prepare()  # QP set-up at weight-set time, as mpc_node does (timed in bench 2)
                 for i, x in enumerate(states):
                     t0 = time.perf_counter()
                     sol = m.solve(x)

@@ -93,6 +93,8 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
     if ep:
         add("plant step (RK4, 4 sub-steps) p50", _get(ep, "plant_step", "p50_us"), " us")
         add("MPC set-up per weight set p50", _get(ep, "mpc_build", "p50_us"), " us", None, "{:.0f}")
+        add("MPC set-up + QP back-end set-up (prepare) p50", _get(ep, "mpc_build_prepared", "p50_us"),
+            " us", None, "{:.0f}")
         for scen, e in (ep.get("episodes") or {}).items():
             v = _get(e, "time", "p50_us")
             add(f"episode 150 steps p50, {scen} ({e['qp_steps']} QP steps)",

@@ -197,6 +197,18 @@ class MPC:
         q, r = validate_weights(q, r)
         self._build(q, r, self._yaw if yaw is None else float(yaw))
 
+    def prepare(self) -> None:
+        """Set the hard-bound QP back-end up now instead of at the first constrained step.
+
+        For real-time loops: the set-up (factorisation, allocation; a few ms) then happens when
+        the weights change, not inside a control step. Answers are unchanged.
+        """
+        prob = self._prob
+        if prob.hard is None:
+            prob.hard = make_backend(
+                self.options.solver, prob.h, np.vstack([prob.cu, prob.cs]), self.options.qp
+            )
+
     def reset(self) -> None:
         """Forget the previous plan and the QP back-ends' state (warm start, active set).
 
@@ -410,8 +422,7 @@ class MPC:
         warm = None
         if self._prev_g is not None:  # shifted previous plan; the law takes over at the end
             warm = np.concatenate([self._prev_g[4:], np.zeros(4)])
-        if prob.hard is None:
-            prob.hard = make_backend(o.solver, prob.h, np.vstack([prob.cu, prob.cs]), o.qp)
+        self.prepare()
         lo, hi = self._bounds(prob, dx0, soft=False)
         res = prob.hard.solve(qg, lo, hi, warm)
         iters = res.iterations

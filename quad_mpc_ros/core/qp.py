@@ -97,13 +97,17 @@ class DaqpBackend:
             import daqp
         except ImportError as exc:  # pinned in requirements.txt; a ROS install may lack it
             raise ValueError("solver 'daqp' needs the daqp package (pip install daqp)") from exc
-        self._h = np.ascontiguousarray(h, dtype=float)
-        self._a = np.ascontiguousarray(a, dtype=float)
         self._model = daqp.Model()
-        self._setup_done = False
-        self._settings = {"iter_limit": int(settings.max_iter)}
+        n, m = h.shape[0], a.shape[0]
+        # set up (factorise H, allocate) now, with every bound inactive; solves only update
+        self._model.setup(
+            np.ascontiguousarray(h, dtype=float), np.zeros(n), np.ascontiguousarray(a, dtype=float),
+            np.full(m, 1e30), np.full(m, -1e30),
+        )
+        settings_ = {"iter_limit": int(settings.max_iter)}
         if settings.time_limit > 0:
-            self._settings["time_limit"] = float(settings.time_limit)
+            settings_["time_limit"] = float(settings.time_limit)
+        self._model.settings = settings_
 
     @staticmethod
     def _finite(b: np.ndarray, sign: float) -> np.ndarray:
@@ -115,12 +119,7 @@ class DaqpBackend:
         """Solve with linear term q (n,), bounds lo, hi (m,); DAQP warm-starts from its last
         active set, so ``x0`` is not needed."""
         lo, hi = self._finite(lo, -1.0), self._finite(hi, 1.0)
-        if not self._setup_done:
-            self._model.setup(self._h, np.asarray(q, dtype=float), self._a, hi, lo)
-            self._model.settings = self._settings
-            self._setup_done = True
-        else:
-            self._model.update(f=np.asarray(q, dtype=float), bupper=hi, blower=lo)
+        self._model.update(f=np.asarray(q, dtype=float), bupper=hi, blower=lo)
         x, _fval, flag, info = self._model.solve()
         ok = flag in (1, 2) and x is not None and bool(np.all(np.isfinite(x)))
         return QpResult(

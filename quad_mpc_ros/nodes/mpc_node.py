@@ -126,6 +126,7 @@ class MpcNode(Node):
         self.body_frame = str(d(self, "body_frame", "base_link", "frame of the wrench"))
         try:
             self.mpc = MPC(self.params, q, r, options=MpcOptions(discretization=disc, solver=solver))
+            self.mpc.prepare()  # QP set-up now, not in the first constrained control step
         except (ValueError, ImportError, np.linalg.LinAlgError) as exc:
             raise common.ConfigError(f"cannot set up the MPC: {exc}") from None
         self._hover = np.array([
@@ -222,6 +223,7 @@ class MpcNode(Node):
         self._pending = None
         try:
             self.mpc.set_weights(q, r)
+            self.mpc.prepare()
             self._fresh = True
         except (ValueError, np.linalg.LinAlgError) as exc:
             self._last_problem = f"weights q={q.tolist()}, r={r.tolist()} not applied: {exc}"
@@ -274,6 +276,7 @@ class MpcNode(Node):
             self.episodes += 1
             if self._pending is None and not self._fresh:
                 self.mpc.reset()
+                self.mpc.prepare()
                 self._fresh = True
             self.get_logger().info(
                 "odometry time went backwards (plant reset?): new episode, warm start cleared",
