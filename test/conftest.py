@@ -6,6 +6,7 @@ import pytest
 
 from quad_mpc_ros.core.episode import PAPER_START, hover_state
 from quad_mpc_ros.core.params import QuadParams
+from ros_helpers import ros  # noqa: F401  (the isolated-ROS-graph fixture, for every test module)
 
 
 @pytest.fixture

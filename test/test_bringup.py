@@ -18,7 +18,6 @@ from quad_mpc_ros.commands import bringup
 from quad_mpc_ros.core.episode import run_episode
 from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
-from ros_helpers import ros  # noqa: F401  (ros: fixture)
 from ros_node_helpers import Collector
 
 REPO = Path(__file__).resolve().parent.parent

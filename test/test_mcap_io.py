@@ -6,7 +6,6 @@ ROS build generated, and ``rclpy.serialization`` for the CDR bytes.
 """
 from __future__ import annotations
 
-import os
 import shutil
 from pathlib import Path
 

@@ -25,7 +25,7 @@ from quad_mpc_ros.core.mpc import MPC
 from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.core.weights import PAPER_LEARNED, TRIAL_AND_ERROR
 from quad_mpc_ros.nodes import common
-from ros_helpers import _param_literal, node_command, ros  # noqa: F401  (ros: fixture)
+from ros_helpers import _param_literal, node_command
 from ros_node_helpers import Collector, call, get_parameters, module_env, outputs, set_parameters
 
 pytestmark = pytest.mark.ros

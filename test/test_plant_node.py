@@ -19,7 +19,7 @@ from quad_mpc_ros.core.dynamics import step as plant_step
 from quad_mpc_ros.core.episode import hover_state
 from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.nodes import common
-from ros_helpers import _param_literal, node_command, ros  # noqa: F401  (ros: fixture)
+from ros_helpers import _param_literal, node_command
 from ros_node_helpers import Collector, call, outputs, set_parameters
 
 pytestmark = pytest.mark.ros

@@ -12,7 +12,6 @@ import signal
 from pathlib import Path
 
 import pytest
-from ros_helpers import ros  # noqa: F401  (pytest fixture)
 from test_mcap_io import TYPES, sample_messages
 
 from quad_mpc_ros.mcap_io.qos import parse_qos_yaml

@@ -14,7 +14,6 @@ from quad_mpc_ros.core.episode import run_episode
 from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
-from ros_helpers import ros  # noqa: F401  (fixture)
 from ros_node_helpers import Collector, outputs
 
 pytestmark = pytest.mark.ros
@@ -38,7 +37,7 @@ def odom_log(tmp_path):
     return path, res
 
 
-def test_mpc_answers_replayed_odometry_like_the_offline_episode(ros, odom_log):  # noqa: F811
+def test_mpc_answers_replayed_odometry_like_the_offline_episode(ros, odom_log):
     path, res = odom_log
     mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "publish_path": False})
     node = ros.node("probe")

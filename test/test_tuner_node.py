@@ -19,7 +19,7 @@ from quad_mpc_ros.core.tuning import (
 )
 from quad_mpc_ros.core.weights import load_weights
 from quad_mpc_ros.nodes import common
-from ros_helpers import _param_literal, node_command, ros  # noqa: F401  (ros: fixture)
+from ros_helpers import _param_literal, node_command
 from ros_node_helpers import Collector, call, get_parameters, module_env, outputs
 
 pytestmark = pytest.mark.ros
