@@ -12,6 +12,7 @@
     max_retries: 2               # lockstep: re-publish a step this often, then hold the last command
     max_steps: 0                 # lockstep: pause after this many steps until reset (0 = never)
     autostart: true              # false: wait for the first reset call
+    min_subscribers: 0           # lockstep: hold each step until odom has this many subscribers
     publish_clock: true
     world_frame: world
     body_frame: base_link

@@ -136,6 +136,18 @@ def test_non_finite_wrench_rejected_and_timeout_holds_last_command(ros):
     assert "holding the last command" in out
 
 
+def test_step_held_until_enough_subscribers(ros):
+    plant = ros.start_node("plant_node", params={"min_subscribers": 2, "max_steps": 2})
+    node = ros.node("controller")
+    ctl = Controller(node, _u)  # one odom subscriber: step 0 must wait
+    ros.spin_until(ctl.ready, 20, "plant connected", outputs(plant))
+    plant.wait_output("holding step 0 until odom has 2 subscribers")
+    assert not ctl.odom.messages
+    late = Collector(node, Odometry, "/odom")  # the second one: e.g. a recorder
+    late.wait(ros, lambda c: 2 * DT_NS in c.by_stamp, 20, "steps 0..2", outputs(plant))
+    assert sorted(late.by_stamp) == [0, DT_NS, 2 * DT_NS]  # it missed nothing
+
+
 def _log_time(line: str) -> float:
     """Seconds of an rcutils console line ``[LEVEL] [seconds.nanos] [name]: ...``."""
     return float(re.search(r"\[(\d+\.\d+)\]", line).group(1))

@@ -282,6 +282,9 @@ def suite_argvs(args: argparse.Namespace) -> list[tuple[str, list[str]]]:
         steps = parameter_from_files(tuner_files, NODE_NAMES["tuner"], "episode_steps", 150)
         plant_over["max_steps"] = int(steps)
         tuner = ("tuner", node_argv("tuner", tuner_files, tuner_over, ns))
+    if mode == "lockstep":
+        # the first steps wait for every odom subscriber started here: MPC, tuner, recorder
+        plant_over["min_subscribers"] = 1 + bool(args.tune) + bool(args.record)
     out.append(("plant", node_argv("plant", plant_files, plant_over, ns)))
     out.append(("mpc", node_argv("mpc", mpc_files, mpc_over, ns)))
     if tuner is not None:

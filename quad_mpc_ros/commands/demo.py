@@ -189,7 +189,9 @@ def run(args: argparse.Namespace) -> int:
             suite.start("recorder", bringup.node_argv("recorder", (), {"output": str(mcap)}))
         plant_files = bringup.config_files("plant")
         suite.start("plant", bringup.node_argv(
-            "plant", plant_files, {"mode": "lockstep", "autostart": False, "max_steps": args.steps}))
+            "plant", plant_files, {"mode": "lockstep", "autostart": False, "max_steps": args.steps,
+                                  # MPC + monitor (+ recorder): none may miss step 0
+                                  "min_subscribers": 3 if record else 2}))
         suite.start("mpc", bringup.node_argv("mpc", bringup.config_files("mpc"), {
             "q_weights": [float(v) for v in ws.q], "r_weights": [float(v) for v in ws.r]}))
         _spin_until(executor, lambda: monitor.connected(record), args.timeout, "the nodes to connect", suite)

@@ -38,7 +38,10 @@ Parameters: ``mode`` (lockstep|realtime), ``dt`` (s, default T of the vehicle ta
 ``substeps`` (4), ``initial_position`` (m, [x, y, z], paper start), ``initial_yaw`` (rad, 0),
 ``command_timeout`` (wall s, 0.5), ``max_retries`` (2), ``max_steps`` (0 = unlimited),
 ``autostart`` (true; false: publish nothing until the first ``reset``, which starts the first
-episode, e.g. once every other node is connected), ``publish_clock`` (true; lockstep only),
+episode, e.g. once every other node is connected), ``min_subscribers`` (lockstep: hold each
+step until ``odom`` has at least this many matched subscribers, 0; e.g. a recorder that must
+not miss step 0 — a subscription seen in the graph may not be matched to this publisher yet),
+``publish_clock`` (true; lockstep only),
 ``world_frame`` (world), ``body_frame`` (base_link), ``vehicle.*`` (QBall 2 table defaults
 from QuadParams). Only ``initial_position`` and ``initial_yaw`` can be changed at run time
 (they take effect on ``reset``); the rest are read-only. Invalid values at start-up: one error
@@ -99,6 +102,11 @@ class PlantNode(Node):
             "max_steps", 0,
         )
         self.autostart = bool(d(self, "autostart", True, "start stepping at once (else on reset)"))
+        self.min_subscribers = common.as_int(
+            d(self, "min_subscribers", 0, "lockstep: hold a step until odom has this many subscribers"),
+            "min_subscribers", minimum=0,
+        )
+        self._held = False  # lockstep: a step waits for min_subscribers
         self.publish_clock = bool(d(self, "publish_clock", True, "lockstep: publish /clock"))
         self.world_frame = str(d(self, "world_frame", "world", "odometry frame_id"))
         self.body_frame = str(d(self, "body_frame", "base_link", "odometry child_frame_id"))
@@ -183,7 +191,18 @@ class PlantNode(Node):
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
 
     def _publish_step(self) -> None:
-        """Publish /clock (lockstep) and odom for the current step; start waiting (lockstep)."""
+        """Publish /clock (lockstep) and odom for the current step; start waiting (lockstep).
+
+        Lockstep with too few matched odom subscribers: the step is held, and the timer
+        publishes it once they are there.
+        """
+        if self.mode == "lockstep" and self._odom_pub.get_subscription_count() < self.min_subscribers:
+            if not self._held:
+                self.get_logger().info(
+                    f"holding step {self._k} until odom has {self.min_subscribers} subscribers")
+            self._held, self._waiting = True, False
+            return
+        self._held = False
         stamp = self._stamp()
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=stamp))
@@ -233,6 +252,11 @@ class PlantNode(Node):
         self._advance()
 
     def _on_lockstep_timer(self) -> None:
+        if self._held:
+            self._publish_step()
+            if self.max_steps and self._k >= self.max_steps:
+                self._waiting = False  # the step after the last: shown, not run (paused)
+            return
         if not self._waiting:
             return
         graph = self._graph_state()

@@ -31,6 +31,8 @@ from __future__ import annotations
 import fnmatch
 import functools
 import os
+import signal
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -44,6 +46,7 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..mcap_io.qos import adapt_request_to_offers, profile_to_dict
@@ -51,6 +54,8 @@ from ..mcap_io.reader import message_class
 from ..mcap_io.writer import McapLogWriter, WriterOptions
 from ..ros_env import ensure_ament_prefix_path
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SPIN_SLICE_S = 0.1  # s: longest delay between a stop signal and finishing the file
 NODE_NAME = "mcap_recorder"
 DRAIN_LIMIT = 256  # messages taken per callback beyond the first
 
@@ -308,14 +313,23 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder until SIGINT / SIGTERM, then finish the file. Returns the exit code."""
-    rclpy.init(args=args)
+    """Run the recorder until SIGINT / SIGTERM, then finish the file. Returns the exit code.
+
+    The signals only set a flag, checked between callbacks: rclpy's default handling raises
+    KeyboardInterrupt wherever the interpreter is, which could land inside the MCAP writer's
+    chunk finalisation (chunk buffer taken, not yet written) and lose the open chunk's
+    messages when the file is then finished.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in STOP_SIGNALS}
     node = None
     code = 0
     try:
         node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=SPIN_SLICE_S)
+    except ExternalShutdownException:
         pass
     except (ValueError, OSError, ParameterException) as exc:
         get_logger(NODE_NAME).error(f"cannot record: {exc}")
@@ -325,6 +339,8 @@ def main(args: list[str] | None = None) -> int:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 
