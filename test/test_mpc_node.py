@@ -48,7 +48,9 @@ def _floats(text: str) -> list[float]:
 # ---- closed loop -------------------------------------------------------------------------
 def test_lockstep_closed_loop_equals_offline_episode(ros):
     ns = ["-r", "__ns:=/uav7"]
-    plant = ros.start_node("plant_node", params={"autostart": False, "max_steps": 150}, ros_args=ns)
+    # the MPC and this test subscribe to odom: no step may go out before both are matched
+    plant = ros.start_node("plant_node", params={"autostart": False, "max_steps": 150,
+                                                "min_subscribers": 2}, ros_args=ns)
     mpc = ros.start_node("mpc_node", params={"use_sim_time": True, "q_weights": QP_Q.tolist(),
                                              "r_weights": QP_R.tolist()}, ros_args=ns)
     node = ros.node("probe")

@@ -32,7 +32,8 @@ def graph(tmp_path_factory):
     """Plant (pausing after STEPS steps) and MPC running; tuners are started per test."""
     env = module_env(tmp_path_factory, "tuner")
     try:
-        plant = env.start_node("plant_node", params={"max_steps": STEPS, "autostart": False})
+        plant = env.start_node("plant_node", params={  # odom subscribers: MPC and tuner
+            "max_steps": STEPS, "autostart": False, "min_subscribers": 2})
         mpc = env.start_node("mpc_node", params={"use_sim_time": True})
         env.plant, env.mpc = plant, mpc
         yield env
