@@ -21,6 +21,7 @@ import numpy as np
 from .dynamics import step as plant_step
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
+from .tracking import episode_cost, position_error as _position_error
 
 #: Paper scenario (Section 5.1): hover at xi = [-5, -4.5, -6.5] m, target at the origin.
 PAPER_START = (-5.0, -4.5, -6.5)
@@ -34,11 +35,6 @@ def hover_state(position: tuple[float, float, float] | np.ndarray, yaw: float = 
     x[0:3] = position
     x[5] = yaw
     return x
-
-
-def _position_error(x: np.ndarray, target: np.ndarray) -> float:
-    """e = ||xi - xi_target|| (m) for state x (12,) and target (4,) (inf/nan propagate)."""
-    return math.hypot(x[0] - target[0], x[1] - target[1], x[2] - target[2])
 
 
 @dataclass(frozen=True)
@@ -208,7 +204,7 @@ def run_episode(
             diverged = True
             break
     sl = slice(0, done)
-    cost = bounds.penalty(steps) if diverged else float(np.sum(err[sl] ** 2))  # eq. 14
+    cost = bounds.penalty(steps) if diverged else episode_cost(err[sl])  # eq. 14
     return EpisodeResult(
         time=np.arange(done + 1) * dt,
         states=states[: done + 1].copy(),
