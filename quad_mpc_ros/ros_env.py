@@ -10,25 +10,28 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 
 AMENT_PREFIX_PATH = "AMENT_PREFIX_PATH"
 
 
-def ament_prefixes(environ: dict[str, str] | None = None) -> list[str]:
-    """Entries of ``AMENT_PREFIX_PATH`` in ``environ`` (default ``os.environ``), in order."""
+def ament_prefixes(environ: Mapping[str, str] | None = None) -> list[str]:
+    """Entries of ``AMENT_PREFIX_PATH`` in ``environ`` (default ``os.environ``), in order;
+    raises nothing."""
     env = os.environ if environ is None else environ
     return [p for p in env.get(AMENT_PREFIX_PATH, "").split(os.pathsep) if p]
 
 
 def ensure_ament_prefix_path(
-    prefix: str | os.PathLike[str] | None = None, environ: dict[str, str] | None = None
+    prefix: str | os.PathLike[str] | None = None, environ: MutableMapping[str, str] | None = None
 ) -> list[str]:
     """Append ``prefix`` (default ``sys.prefix``) to ``AMENT_PREFIX_PATH`` if it holds an index.
 
     The prefix is added only when ``<prefix>/share/ament_index`` exists and it is not listed
     already; existing entries keep precedence. ``environ`` defaults to ``os.environ`` (pass a
-    copy to prepare the environment of a subprocess). Returns the resulting list of prefixes.
+    copy to prepare the environment of a subprocess). Returns the resulting list of prefixes;
+    raises nothing (a missing prefix directory is simply not added).
     """
     env = os.environ if environ is None else environ
     root = Path(sys.prefix if prefix is None else prefix)

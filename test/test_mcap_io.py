@@ -6,13 +6,16 @@ ROS build generated, and ``rclpy.serialization`` for the CDR bytes.
 """
 from __future__ import annotations
 
+import inspect
 import shutil
 from pathlib import Path
 
 import pytest
 
+import quad_mpc_ros.mcap_io as mcap_io
+from quad_mpc_ros.core.errors import QuadMpcError
 from quad_mpc_ros.mcap_io import definitions as defs
-from quad_mpc_ros.mcap_io import qos
+from quad_mpc_ros.mcap_io import errors, qos
 from quad_mpc_ros.mcap_io.reader import LogReader, McapLogError, TruncatedLogError, deserialize_ros
 from quad_mpc_ros.mcap_io.recover import recover
 from quad_mpc_ros.mcap_io.writer import McapLogWriter, WriterOptions
@@ -31,7 +34,8 @@ def sample_messages(k: int) -> dict[str, object]:
     """One message per topic in TYPES, with values depending on ``k`` in every field kind."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped, WrenchStamped
-    from nav_msgs.msg import Odometry, Path as PathMsg
+    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Path as PathMsg
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
     odom = Odometry()
@@ -67,14 +71,18 @@ def sample_messages(k: int) -> dict[str, object]:
     diag.status = [
         DiagnosticStatus(
             level=DiagnosticStatus.WARN, name="mpc", message=f"iteration {k}", hardware_id="osqp",
-            values=[KeyValue(key="solve_time_ms", value=str(0.5 * k)), KeyValue(key="status", value="solved")],
+            values=[
+                KeyValue(key="solve_time_ms", value=str(0.5 * k)), KeyValue(key="status", value="solved"),
+            ],
         )
     ]
     return {"/odom": odom, "/cmd/wrench": wrench, "/mpc/perturbation": pert,
             "/mpc/predicted_path": path, "/mpc/status": diag}
 
 
-def write_sample_log(path: Path, count: int = 4, options: WriterOptions | None = None) -> list[tuple[str, bytes, int]]:
+def write_sample_log(
+    path: Path, count: int = 4, options: WriterOptions | None = None
+) -> list[tuple[str, bytes, int]]:
     """Write ``count`` rounds of sample messages; returns [(topic, cdr, log_time)] in order."""
     from rclpy.serialization import serialize_message
 
@@ -112,8 +120,9 @@ def test_msg_dependencies_parses_fields_not_comments_or_constants():
 
 @pytest.mark.parametrize("bad", ["", "Odometry", "nav_msgs/msg/", "nav_msgs/foo/Odometry", "1pkg/Type"])
 def test_split_type_name_rejects_malformed(bad):
-    with pytest.raises(ValueError, match="type_name"):
+    with pytest.raises(errors.TypeNameError, match="type_name") as info:
         defs.split_type_name(bad)
+    assert isinstance(info.value, ValueError)  # callers that catch ValueError keep working
 
 
 @pytest.mark.parametrize("type_name", [*TYPES.values(), "rosgraph_msgs/msg/Clock", "rcl_interfaces/msg/Log"])
@@ -148,8 +157,9 @@ def test_full_definition_layout_matches_rosbag2_convention():
 
 def test_missing_definition_gives_empty_schema_not_crash():
     cache = defs.DefinitionCache()
-    with pytest.raises(defs.DefinitionNotFoundError):
+    with pytest.raises(errors.DefinitionNotFoundError):
         cache.definition("no_such_pkg/msg/Thing")
+    assert defs.DefinitionNotFoundError is errors.DefinitionNotFoundError  # old import path
     empty = cache.definition_or_empty("no_such_pkg/msg/Thing")
     assert empty.encoding == defs.ENCODING_NONE and empty.text == ""
 
@@ -186,8 +196,25 @@ def test_parse_qos_yaml_accepts_rosbag2_string_form_and_rejects_garbage():
     assert p["deadline_ns"] == qos.INFINITE_NS  # pre-Humble "infinite" spelling
     assert p["lifespan_ns"] == 10 and p["liveliness_lease_duration_ns"] == 1_000_000_000
     assert qos.parse_qos_yaml("") == []
-    with pytest.raises(ValueError, match="text"):
+    with pytest.raises(errors.QosProfileError, match="text"):
         qos.parse_qos_yaml("just a string")
+    with pytest.raises(errors.QosProfileError, match="text"):
+        qos.parse_qos_yaml("- [unclosed")
+
+
+@pytest.mark.parametrize(
+    "item, field",
+    [
+        ("depth: many", "depth"),
+        ("reliability: [1, 2]", "reliability"),
+        ("deadline: {sec: soon, nsec: 0}", "duration"),
+        ("lifespan: later", "duration"),
+    ],
+)
+def test_parse_qos_yaml_rejects_bad_values_with_a_value_error(item, field):
+    with pytest.raises(errors.QosProfileError, match=field) as info:
+        qos.parse_qos_yaml(f"- history: keep_last\n  {item}\n")
+    assert isinstance(info.value, ValueError)
 
 
 @pytest.mark.parametrize(
@@ -270,23 +297,40 @@ def test_chunks_close_on_interval_and_size(tmp_path):
         assert w.chunks_closed >= 40 * len(data) // 500 - 1
 
 
-def test_writer_rejects_bad_options_and_misuse(tmp_path):
-    with pytest.raises(ValueError, match="chunk_size"):
-        WriterOptions(chunk_size=0)
-    with pytest.raises(ValueError, match="chunk_interval_s"):
-        WriterOptions(chunk_interval_s=0.0)
-    with pytest.raises(ValueError, match="compression"):
-        WriterOptions(compression="gzip")
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"chunk_size": 0}, "chunk_size"),
+        ({"chunk_size": "big"}, "chunk_size"),
+        ({"chunk_interval_s": 0.0}, "chunk_interval_s"),
+        ({"chunk_interval_s": float("nan")}, "chunk_interval_s"),
+        ({"compression": "gzip"}, "compression"),
+    ],
+)
+def test_writer_options_reject_bad_values(kwargs, field):
+    with pytest.raises(errors.WriterOptionsError, match=field) as info:
+        WriterOptions(**kwargs)
+    assert isinstance(info.value, ValueError)
+
+
+def test_writer_rejects_misuse(tmp_path):
     with McapLogWriter(tmp_path / "m.mcap") as w:
         w.add_topic("/a", "std_msgs/msg/String")
-        with pytest.raises(ValueError, match="type_name"):
+        with pytest.raises(errors.TopicError, match="type_name"):
             w.add_topic("/a", "std_msgs/msg/Float64")
-        with pytest.raises(ValueError, match="topic"):
+        with pytest.raises(errors.TopicError, match="topic"):
             w.add_topic("relative", "std_msgs/msg/String")
-        with pytest.raises(KeyError):
+        with pytest.raises(errors.UnknownTopicError, match="not registered") as info:
             w.write("/b", b"\x00\x01\x00\x00", 1)
-    with pytest.raises(ValueError, match="closed"):
+        assert isinstance(info.value, KeyError)  # callers that catch KeyError keep working
+        assert str(info.value).startswith("topic '/b'")  # a sentence, not a quoted repr
+    with pytest.raises(errors.WriterClosedError, match="closed") as closed:
         w.write("/a", b"", 1)
+    assert isinstance(closed.value, ValueError)
+    with pytest.raises(errors.WriterClosedError):
+        w.flush()
+    assert w.poll() is False
+    w.close()  # idempotent
 
 
 def test_killed_writer_loses_only_the_open_chunk(tmp_path):
@@ -411,6 +455,9 @@ def test_recover_refuses_to_overwrite_its_input_and_rewrites_complete_files(tmp_
     written = write_sample_log(full, count=2)
     with pytest.raises(McapLogError, match="differ"):
         recover(full, full)
+    with pytest.raises(errors.WriterOptionsError, match="chunk_size"):
+        recover(full, tmp_path / "other.mcap", chunk_size=0)
+    assert not (tmp_path / "other.mcap").exists()
     report = recover(full, tmp_path / "copy.mcap")
     assert report.input_complete and report.problem == "" and report.messages == len(written)
     copy = LogReader(tmp_path / "copy.mcap")
@@ -439,3 +486,59 @@ def test_cli_info_and_recover(tmp_path, capsys):
     assert LogReader(tmp_path / "fixed.mcap").complete
     assert main(["mcap", "recover", str(tmp_path / "missing.mcap"), str(tmp_path / "o.mcap")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+# -- exceptions -----------------------------------------------------------------------------
+def _domain_errors() -> list[type[BaseException]]:
+    return [
+        obj for obj in vars(errors).values()
+        if isinstance(obj, type) and issubclass(obj, BaseException) and obj.__module__ == errors.__name__
+    ]
+
+
+def test_every_domain_error_is_a_library_error_and_keeps_its_builtin_base():
+    found = _domain_errors()
+    assert len(found) >= 10
+    for cls in found:
+        assert issubclass(cls, errors.McapIoError) and issubclass(cls, QuadMpcError), cls
+        if cls is not errors.McapIoError:
+            assert issubclass(cls, (ValueError, KeyError, LookupError)), cls
+    # the names callers import today stay importable from where they are, as the same class
+    from quad_mpc_ros.mcap_io import reader
+
+    assert reader.McapLogError is mcap_io.McapLogError is errors.McapLogError
+    assert reader.TruncatedLogError is mcap_io.TruncatedLogError is errors.TruncatedLogError
+    assert issubclass(errors.TruncatedLogError, errors.McapLogError)
+    assert set(mcap_io.__all__) >= {cls.__name__ for cls in found}
+
+
+def _public_callables():
+    from quad_mpc_ros.mcap_io import reader, recover, writer
+
+    for module in (defs, qos, reader, recover, writer):
+        for name, obj in vars(module).items():
+            if name.startswith("_") or getattr(obj, "__module__", None) != module.__name__:
+                continue
+            if inspect.isfunction(obj):
+                yield f"{module.__name__}.{name}", obj
+            elif inspect.isclass(obj) and not issubclass(obj, BaseException):
+                yield f"{module.__name__}.{name}", obj  # the class docstring covers __init__
+                for meth_name, meth in vars(obj).items():
+                    if not meth_name.startswith("_") and inspect.isfunction(meth):
+                        yield f"{module.__name__}.{name}.{meth_name}", meth
+
+
+def test_every_public_function_docstring_names_what_it_raises():
+    """Every public function and method says what it raises (or that it raises nothing);
+    plain dataclasses without validation are exempt (they raise only TypeError)."""
+    plain_records = {"Definition", "ChannelInfo", "TopicInfo", "LogMessage", "ScanStatus", "RecoveryReport"}
+    missing = []
+    checked = 0
+    for qualname, obj in _public_callables():
+        if qualname.rsplit(".", 1)[-1] in plain_records:
+            continue
+        checked += 1
+        if "raise" not in (inspect.getdoc(obj) or "").lower():
+            missing.append(qualname)
+    assert checked >= 25
+    assert missing == []

@@ -35,9 +35,10 @@ resumable from a saved state.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from fractions import Fraction
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -341,7 +342,7 @@ class FALA:
         }
 
     @classmethod
-    def from_state_dict(cls, d: Mapping[str, Any]) -> "FALA":
+    def from_state_dict(cls, d: Mapping[str, Any]) -> FALA:
         """Rebuild an instance from :meth:`state_dict` output; raises ValueError when invalid."""
         try:
             if d.get("version") != STATE_VERSION:

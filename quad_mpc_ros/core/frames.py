@@ -24,7 +24,7 @@ inputs may be sequences or numpy arrays, outputs are numpy arrays.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -7,12 +7,27 @@ without a ROS installation; the recorder and replay nodes wrap it.
 - :class:`~.reader.LogReader`: topics, messages (raw), ``decode`` (ROS-free, from the embedded
   schema); :func:`~.reader.deserialize_ros` for native rclpy objects.
 - :func:`~.recover.recover`: salvage a file cut short by a crash.
+- :mod:`.errors`: the exceptions raised on purpose (all :class:`~.errors.McapIoError`).
 """
-from .reader import LogMessage, LogReader, McapLogError, TopicInfo, TruncatedLogError, deserialize_ros
+from .errors import (
+    DefinitionNotFoundError,
+    McapIoError,
+    McapLogError,
+    QosProfileError,
+    TopicError,
+    TruncatedLogError,
+    TypeNameError,
+    UnknownTopicError,
+    WriterClosedError,
+    WriterOptionsError,
+)
+from .reader import LogMessage, LogReader, TopicInfo, deserialize_ros
 from .recover import RecoveryReport, recover
 from .writer import McapLogWriter, WriterOptions
 
 __all__ = [
     "LogMessage", "LogReader", "McapLogError", "TopicInfo", "TruncatedLogError", "deserialize_ros",
     "RecoveryReport", "recover", "McapLogWriter", "WriterOptions",
+    "McapIoError", "WriterOptionsError", "WriterClosedError", "TopicError", "UnknownTopicError",
+    "TypeNameError", "DefinitionNotFoundError", "QosProfileError",
 ]

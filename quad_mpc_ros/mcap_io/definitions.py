@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..ros_env import ensure_ament_prefix_path
+from .errors import DefinitionNotFoundError, TypeNameError
 
 SEPARATOR = "=" * 80 + "\n"
 ENCODING_MSG = "ros2msg"
@@ -36,10 +37,6 @@ _TYPE_NAME_RE = re.compile(r"^([A-Za-z][A-Za-z0-9_]*)/(?:(msg|srv|action)/)?([A-
 _IDL_INCLUDE_RE = re.compile(r'^#include\s+[<"]([A-Za-z0-9_/]+)\.idl[>"]', re.MULTILINE)
 
 
-class DefinitionNotFoundError(LookupError):
-    """No interface file for a type in any ament prefix."""
-
-
 @dataclass(frozen=True)
 class Definition:
     """Schema payload for one type: ``encoding`` is ``ros2msg``, ``ros2idl`` or ``""`` (none)."""
@@ -50,10 +47,13 @@ class Definition:
 
 
 def split_type_name(type_name: str) -> tuple[str, str, str]:
-    """``"pkg/msg/Type"`` or ``"pkg/Type"`` -> ``("pkg", "msg", "Type")``; ValueError otherwise."""
+    """``"pkg/msg/Type"`` or ``"pkg/Type"`` -> ``("pkg", "msg", "Type")``.
+
+    Raises TypeNameError (a ValueError) for anything else.
+    """
     match = _TYPE_NAME_RE.match(type_name or "")
     if not match:
-        raise ValueError(f"type_name: not a ROS interface type name: {type_name!r}")
+        raise TypeNameError(f"type_name: not a ROS interface type name: {type_name!r}")
     package, kind, name = match.groups()
     return package, kind or "msg", name
 
@@ -62,7 +62,8 @@ def msg_dependencies(text: str, package: str) -> list[str]:
     """Non-primitive field types named in ``.msg`` ``text``, as sorted unique ``pkg/Type``.
 
     A type without a package refers to ``package`` (the file's own). Constants and comments
-    name only primitive types, so they add nothing.
+    name only primitive types, so they add nothing. Raises TypeNameError for a malformed
+    ``pkg/Type`` field type.
     """
     deps: set[str] = set()
     for raw in text.splitlines():
@@ -82,7 +83,8 @@ def msg_dependencies(text: str, package: str) -> list[str]:
 
 
 def idl_dependencies(text: str) -> list[str]:
-    """Types ``#include``-d by ``.idl`` ``text``, as sorted unique ``pkg/msg/Type``."""
+    """Types ``#include``-d by ``.idl`` ``text``, as sorted unique ``pkg/msg/Type``; raises
+    nothing."""
     return sorted(set(_IDL_INCLUDE_RE.findall(text)))
 
 
@@ -90,7 +92,8 @@ class DefinitionCache:
     """Looks interface files up once and builds full definitions for types.
 
     ``share_dirs`` maps a package name to its share directory; by default packages are found
-    through the ament index (with ``sys.prefix`` added when it holds one).
+    through the ament index (with ``sys.prefix`` added when it holds one). The constructor
+    raises nothing; lookups raise DefinitionNotFoundError / TypeNameError as documented.
     """
 
     def __init__(self, share_dirs: dict[str, Path] | None = None) -> None:
@@ -100,7 +103,8 @@ class DefinitionCache:
         self._full: dict[str, Definition] = {}
 
     def share_dir(self, package: str) -> Path:
-        """Share directory of ``package``; DefinitionNotFoundError if it is not installed."""
+        """Share directory of ``package``; raises DefinitionNotFoundError (a LookupError) if it
+        is not installed."""
         if package in self._share_dirs:
             return self._share_dirs[package]
         if not self._use_ament:
@@ -129,7 +133,7 @@ class DefinitionCache:
 
         def append(ref: str, depth: int) -> str:
             if depth <= 0:
-                raise ValueError(f"type_name: dependency recursion too deep in {type_name!r}")
+                raise TypeNameError(f"type_name: dependency recursion too deep in {type_name!r}")
             package, kind, name = split_type_name(ref)
             text = self._read(package, kind, name, ".msg")
             out = text
@@ -148,7 +152,7 @@ class DefinitionCache:
 
         def append(ref: str, depth: int) -> str:
             if depth <= 0:
-                raise ValueError(f"type_name: dependency recursion too deep in {type_name!r}")
+                raise TypeNameError(f"type_name: dependency recursion too deep in {type_name!r}")
             pkg, knd, nm = split_type_name(ref)
             text = self._read(pkg, knd, nm, ".idl")
             out = text
@@ -163,8 +167,8 @@ class DefinitionCache:
     def definition(self, type_name: str) -> Definition:
         """Full definition of ``type_name`` (``pkg/msg/Type``): ``.msg`` first, else ``.idl``.
 
-        Raises DefinitionNotFoundError when neither is installed, ValueError for a malformed
-        name.
+        Raises DefinitionNotFoundError (a LookupError) when neither is installed, TypeNameError
+        (a ValueError) for a malformed name or a dependency chain deeper than 50 types.
         """
         if type_name not in self._full:
             split_type_name(type_name)
@@ -176,16 +180,18 @@ class DefinitionCache:
         return self._full[type_name]
 
     def definition_or_empty(self, type_name: str) -> Definition:
-        """Like :meth:`definition`, but an empty definition (encoding ``""``) if none exists."""
+        """Like :meth:`definition`, but an empty definition (encoding ``""``) if none exists
+        or the name is malformed; raises nothing of its own (OSError on an unreadable file)."""
         try:
             return self.definition(type_name)
-        except (DefinitionNotFoundError, ValueError):
+        except (DefinitionNotFoundError, TypeNameError):
             return Definition(type_name, ENCODING_NONE, "")
 
     def type_hash(self, type_name: str) -> str | None:
         """RIHS01 hash of ``type_name`` from the installed ``<share>/<pkg>/<kind>/<Type>.json``.
 
-        ``None`` if no type description file is installed (older distributions).
+        ``None`` if no type description file is installed (older distributions). Raises
+        TypeNameError for a malformed name, ValueError (json) for a corrupt description file.
         """
         package, kind, name = split_type_name(type_name)
         try:
@@ -203,5 +209,8 @@ class DefinitionCache:
 
 
 def full_definition(type_name: str, cache: DefinitionCache | None = None) -> Definition:
-    """Full concatenated definition of ``type_name`` (see :class:`DefinitionCache`)."""
+    """Full concatenated definition of ``type_name`` (see :class:`DefinitionCache`).
+
+    Raises DefinitionNotFoundError or TypeNameError as :meth:`DefinitionCache.definition`.
+    """
     return (cache or DefinitionCache()).definition(type_name)

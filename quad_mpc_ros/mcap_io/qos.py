@@ -13,9 +13,12 @@ No rclpy import: profiles are plain dicts; :func:`profile_to_dict` duck-types an
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import yaml
+
+from .errors import QosProfileError
 
 INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as nanoseconds
 
@@ -41,7 +44,8 @@ _DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
 
 
 def duration_to_yaml(ns: int) -> dict[str, int]:
-    """Nanoseconds -> rosbag2 ``{sec, nsec}``; infinite (or beyond) -> RMW_DURATION_INFINITE."""
+    """Nanoseconds -> rosbag2 ``{sec, nsec}``; infinite (or beyond) -> RMW_DURATION_INFINITE;
+    negative -> 0. Raises TypeError/ValueError for a value ``int()`` rejects."""
     ns = min(max(int(ns), 0), INFINITE_NS)
     sec, nsec = divmod(ns, 1_000_000_000)
     return {"sec": sec, "nsec": nsec}
@@ -51,24 +55,33 @@ def duration_from_yaml(value: Any) -> int:
     """rosbag2 ``{sec, nsec}`` (or plain nanoseconds) -> nanoseconds, saturated at infinite.
 
     The pre-Humble "infinite" encodings (sec 2147483647, or sec/nsec 0x7FFFFFFF...) map to
-    ``INFINITE_NS``, as rosbag2 does.
+    ``INFINITE_NS``, as rosbag2 does. Raises QosProfileError (a ValueError) for a value that
+    is not a number or such a mapping.
     """
-    if isinstance(value, Mapping):
-        sec, nsec = int(value.get("sec", 0)), int(value.get("nsec", 0))
-        if sec >= 0x7FFFFFFF:
-            return INFINITE_NS
-        return min(sec * 1_000_000_000 + nsec, INFINITE_NS)
-    return min(int(value or 0), INFINITE_NS)
+    try:
+        if isinstance(value, Mapping):
+            sec, nsec = int(value.get("sec", 0)), int(value.get("nsec", 0))
+            if sec >= 0x7FFFFFFF:
+                return INFINITE_NS
+            return min(sec * 1_000_000_000 + nsec, INFINITE_NS)
+        return min(int(value or 0), INFINITE_NS)
+    except (TypeError, ValueError):
+        raise QosProfileError(f"duration: not nanoseconds or {{sec, nsec}}: {value!r}") from None
 
 
 def _policy_int(name: str, value: Any) -> int:
+    """Policy ``name`` as its rmw integer (unknown names -> ``unknown``); QosProfileError for
+    a value that is neither a name nor an integer."""
     table = _POLICIES[name]
     if isinstance(value, str):
         key = value.strip().lower()
         if key.isdigit():
             return int(key)
         return table.get(key, table["unknown"])
-    return int(value)
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        raise QosProfileError(f"{name}: not a policy name or integer: {value!r}") from None
 
 
 def make_profile(
@@ -83,7 +96,10 @@ def make_profile(
     liveliness_lease_duration_ns: int = INFINITE_NS,
     avoid_ros_namespace_conventions: bool = False,
 ) -> dict[str, Any]:
-    """A profile dict in the stored layout (defaults: keep_last 10, reliable, volatile)."""
+    """A profile dict in the stored layout (defaults: keep_last 10, reliable, volatile).
+
+    Raises TypeError/ValueError for a value ``int()`` rejects.
+    """
     return {
         "history": int(history),
         "depth": int(depth),
@@ -98,7 +114,10 @@ def make_profile(
 
 
 def profile_to_dict(profile: Any) -> dict[str, Any]:
-    """An ``rclpy.qos.QoSProfile`` (duck-typed) -> stored profile dict."""
+    """An ``rclpy.qos.QoSProfile`` (duck-typed) -> stored profile dict.
+
+    Raises AttributeError for an object without the QoSProfile attributes.
+    """
     return make_profile(
         history=int(profile.history),
         depth=int(profile.depth),
@@ -113,7 +132,10 @@ def profile_to_dict(profile: Any) -> dict[str, Any]:
 
 
 def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
-    """Profiles -> the ``offered_qos_profiles`` YAML text (``""`` for no profiles, as rosbag2)."""
+    """Profiles -> the ``offered_qos_profiles`` YAML text (``""`` for no profiles, as rosbag2).
+
+    Raises yaml.representer.RepresenterError for values YAML cannot represent.
+    """
     items = [dict(p) for p in profiles]
     if not items:
         return ""
@@ -124,22 +146,26 @@ def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
     """``offered_qos_profiles`` YAML (integer or string policies) -> normalised profile dicts.
 
     Durations come back as nanoseconds under ``<name>_ns`` keys, policies as rmw integers.
-    Raises ValueError naming the argument for text that is not such a list.
+    Raises QosProfileError (a ValueError) naming the argument for text that is not such a
+    list, or a policy or duration that is not a name or number.
     """
     if not text or not text.strip():
         return []
     try:
         items = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ValueError(f"text: offered_qos_profiles is not YAML: {exc}") from None
+        raise QosProfileError(f"text: offered_qos_profiles is not YAML: {exc}") from None
     if not isinstance(items, list) or not all(isinstance(i, Mapping) for i in items):
-        raise ValueError("text: offered_qos_profiles must be a YAML list of mappings")
+        raise QosProfileError("text: offered_qos_profiles must be a YAML list of mappings")
     out = []
     for item in items:
         prof: dict[str, Any] = {
             name: _policy_int(name, item.get(name, "unknown")) for name in _POLICIES
         }
-        prof["depth"] = int(item.get("depth", 0) or 0)
+        try:
+            prof["depth"] = int(item.get("depth", 0) or 0)
+        except (TypeError, ValueError):
+            raise QosProfileError(f"text: depth is not an integer: {item.get('depth')!r}") from None
         for name in _DURATIONS:
             prof[f"{name}_ns"] = duration_from_yaml(item.get(name, INFINITE_NS))
         avoid = item.get("avoid_ros_namespace_conventions", False)
@@ -154,7 +180,8 @@ def adapt_request_to_offers(offers: Iterable[Mapping[str, Any]]) -> tuple[int, i
     As rosbag2: reliable only if every publisher offers reliable, transient_local only if every
     publisher offers it; otherwise best_effort / volatile. No offers: reliable, volatile.
     The recorder requests this from live publishers; replay offers it for the recorded
-    profiles (``parse_qos_yaml`` output), so latched topics stay latched.
+    profiles (``parse_qos_yaml`` output), so latched topics stay latched. Raises KeyError
+    for an offer without ``reliability`` or ``durability``.
     """
     items = list(offers)
     if not items:

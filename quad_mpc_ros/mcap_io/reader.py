@@ -19,9 +19,10 @@ import importlib
 import io
 import os
 import struct
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -41,10 +42,12 @@ from mcap.records import (
 from mcap.stream_reader import breakup_chunk
 
 from .definitions import split_type_name
+from .errors import McapLogError, TruncatedLogError
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_PREFIX = 9  # opcode (1) + length (8)
-_TOP_LEVEL = {
+# record classes by opcode; their static ``read`` is untyped in mcap, hence Any
+_TOP_LEVEL: dict[int, Any] = {
     Opcode.HEADER: Header,
     Opcode.FOOTER: Footer,
     Opcode.SCHEMA: Schema,
@@ -54,14 +57,6 @@ _TOP_LEVEL = {
     Opcode.ATTACHMENT: Attachment,
 }
 RECOVER_HINT = "run `quad-mpc mcap recover IN OUT` to salvage the complete chunks"
-
-
-class McapLogError(ValueError):
-    """A log that cannot be read as asked: missing, not MCAP, truncated, corrupt."""
-
-
-class TruncatedLogError(McapLogError):
-    """A log without summary/footer (writer killed), opened without ``allow_truncated``."""
 
 
 @dataclass
@@ -196,7 +191,9 @@ class LogReader:
     """Read-only view of one MCAP log (see module docstring).
 
     ``path``: the ``.mcap`` file. ``allow_truncated``: accept a file without summary/footer
-    and read its complete chunks; otherwise such a file is a McapLogError.
+    and read its complete chunks. The constructor raises McapLogError (a ValueError) for a
+    missing file or one that is not MCAP, TruncatedLogError (a McapLogError) for a file without
+    summary/footer unless ``allow_truncated``, OSError when the file cannot be read.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = False) -> None:
@@ -332,6 +329,8 @@ class LogReader:
         """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``.
 
         ``log_time_order``: sorted by log time (ties in file order); else file order.
+        Raises McapLogError when the file's data turns out corrupt while iterating, OSError
+        when it can no longer be read.
         """
         wanted = None if topics is None else set(topics)
         records = self._raw_messages(wanted, log_time_order)
@@ -372,13 +371,13 @@ class LogReader:
                 if isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Message):
-                    channel = channels.get(record.channel_id)
-                    if channel is None:
+                    known = channels.get(record.channel_id)
+                    if known is None:
                         continue
                     if log_time_order:
-                        found.append((channel, record))
+                        found.append((known, record))
                     else:
-                        yield channel, record
+                        yield known, record
             if log_time_order:
                 found.sort(key=lambda cm: cm[1].log_time)  # stable: ties keep file order
                 yield from found
@@ -386,7 +385,8 @@ class LogReader:
     def decode(self, msg: LogMessage) -> Any:
         """ROS-free decode of ``msg`` from the embedded schema (``mcap_ros2``).
 
-        McapLogError if the channel has no ``ros2msg`` schema or the data does not parse.
+        Raises McapLogError (a ValueError) if the channel has no ``ros2msg`` schema or the data
+        does not parse.
         """
         decoder = self._decoders.get(msg.channel_id)
         if decoder is None:
@@ -408,7 +408,11 @@ class LogReader:
 
 
 def message_class(type_name: str) -> type:
-    """The generated Python class of ``type_name`` (``pkg/msg/Type``); needs it installed."""
+    """The generated Python class of ``type_name`` (``pkg/msg/Type``); needs it installed.
+
+    Raises TypeNameError (a ValueError) for a malformed name, McapLogError when the type is
+    not installed.
+    """
     package, kind, name = split_type_name(type_name)
     try:
         module = importlib.import_module(f"{package}.{kind}")
@@ -418,12 +422,16 @@ def message_class(type_name: str) -> type:
 
 
 def deserialize_ros(msg: LogMessage) -> Any:
-    """``msg`` as a native ROS message object (rclpy deserialisation)."""
+    """``msg`` as a native ROS message object (rclpy deserialisation).
+
+    Raises McapLogError (type not installed), TypeNameError (malformed type name), ImportError
+    without rclpy, and whatever rclpy raises for data that does not deserialise.
+    """
     from rclpy.serialization import deserialize_message
 
     return deserialize_message(msg.data, message_class(msg.type_name))
 
 
 def open_log(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> LogReader:
-    """Shorthand for :class:`LogReader`."""
+    """Shorthand for :class:`LogReader`; raises as its constructor."""
     return LogReader(path, allow_truncated=allow_truncated)

@@ -15,7 +15,8 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from .reader import McapLogError, ScanStatus, _check_path, scan_records
+from .errors import McapLogError, WriterOptionsError
+from .reader import ScanStatus, _check_path, scan_records
 
 RECOVERED_BY = "recovered by quad_mpc_ros"
 
@@ -47,14 +48,16 @@ def recover(
 ) -> RecoveryReport:
     """Salvage ``src`` into a new complete MCAP file ``dst`` (see module docstring).
 
-    McapLogError if ``src`` is missing or not MCAP, or if ``dst`` is ``src``.
+    Raises McapLogError (a ValueError) if ``src`` is missing, not MCAP or does not start with
+    a header, or if ``dst`` is ``src``; WriterOptionsError (a ValueError) for ``chunk_size``
+    <= 0; OSError when ``dst`` cannot be written (no partial ``dst`` is left behind).
     """
     src_path, dst_path = Path(src), Path(dst)
     _check_path(src_path)
     if dst_path.exists() and dst_path.resolve() == src_path.resolve():
         raise McapLogError(f"{dst_path}: output must differ from the input")
     if int(chunk_size) <= 0:
-        raise ValueError(f"chunk_size: must be > 0 bytes, got {chunk_size!r}")
+        raise WriterOptionsError(f"chunk_size: must be > 0 bytes, got {chunk_size!r}")
     status = ScanStatus()
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}

@@ -18,13 +18,15 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from mcap.writer import CompressionType, Writer
 
 from .definitions import DefinitionCache
+from .errors import TopicError, UnknownTopicError, WriterClosedError, WriterOptionsError
 from .qos import qos_yaml
 
 PROFILE = "ros2"
@@ -42,6 +44,9 @@ class WriterOptions:
         on SIGKILL.
     compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
     fsync: also fsync after each closed chunk (survives power loss, costs a disk flush).
+
+    Raises WriterOptionsError (a ValueError) for a chunk size or interval that is not > 0, or
+    an unknown compression.
     """
 
     chunk_size: int = 1024 * 1024
@@ -50,12 +55,19 @@ class WriterOptions:
     fsync: bool = False
 
     def __post_init__(self) -> None:
-        if not int(self.chunk_size) > 0:
-            raise ValueError(f"chunk_size: must be > 0 bytes, got {self.chunk_size!r}")
-        if not float(self.chunk_interval_s) > 0.0:
-            raise ValueError(f"chunk_interval_s: must be > 0 s, got {self.chunk_interval_s!r}")
+        try:
+            size_ok = int(self.chunk_size) > 0
+            interval_ok = float(self.chunk_interval_s) > 0.0  # NaN is not > 0
+        except (TypeError, ValueError):
+            size_ok = interval_ok = False
+        if not size_ok:
+            raise WriterOptionsError(f"chunk_size: must be > 0 bytes, got {self.chunk_size!r}")
+        if not interval_ok:
+            raise WriterOptionsError(
+                f"chunk_interval_s: must be > 0 s, got {self.chunk_interval_s!r}"
+            )
         if self.compression not in _COMPRESSION:
-            raise ValueError(
+            raise WriterOptionsError(
                 f"compression: must be one of {sorted(_COMPRESSION)}, got {self.compression!r}"
             )
 
@@ -76,7 +88,8 @@ class McapLogWriter:
     """Writes raw CDR messages into a rosbag2-style MCAP file (see module docstring).
 
     Use as a context manager or call :meth:`close`. Not thread-safe: call from one thread
-    (an rclpy single-threaded executor, say).
+    (an rclpy single-threaded executor, say). The constructor creates missing parent
+    directories and raises OSError when the file cannot be created.
     """
 
     def __init__(
@@ -84,7 +97,7 @@ class McapLogWriter:
         path: str | os.PathLike[str],
         options: WriterOptions | None = None,
         definitions: DefinitionCache | None = None,
-        clock=time.monotonic,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.path = Path(path)
         self.options = options or WriterOptions()
@@ -92,7 +105,8 @@ class McapLogWriter:
         self._clock = clock
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "wb")
+        # held open for the writer's lifetime and closed by close() / __exit__
+        self._file = open(self.path, "wb")  # noqa: SIM115
         self._writer = Writer(
             self._file,
             chunk_size=int(self.options.chunk_size),
@@ -123,15 +137,16 @@ class McapLogWriter:
         ``qos_profiles``: offered profiles (dicts from :mod:`.qos`) or ready YAML text.
         ``type_hash``: RIHS01 string as rclpy reports it; if empty, the hash from the
         installed type description is used when available. Registering a topic again returns
-        the existing channel; a different type for a known topic is a ValueError.
+        the existing channel. Raises TopicError (a ValueError) for a relative topic name or a
+        different type for a known topic, WriterClosedError after :meth:`close`.
         """
         self._check_open()
         if not topic or not topic.startswith("/"):
-            raise ValueError(f"topic: must be an absolute topic name, got {topic!r}")
+            raise TopicError(f"topic: must be an absolute topic name, got {topic!r}")
         known = self._channels.get(topic)
         if known is not None:
             if known.type_name != type_name:
-                raise ValueError(
+                raise TopicError(
                     f"type_name: topic {topic} already recorded as {known.type_name}, not {type_name}"
                 )
             return known
@@ -168,12 +183,13 @@ class McapLogWriter:
         """Append one serialised message of a registered ``topic``.
 
         ``log_time_ns``: receive time, ns since the epoch; ``publish_time_ns``: publisher's
-        source time (defaults to ``log_time_ns``). KeyError for an unregistered topic.
+        source time (defaults to ``log_time_ns``). Raises UnknownTopicError (a KeyError) for an
+        unregistered topic, WriterClosedError after :meth:`close`, OSError on a write failure.
         """
         self._check_open()
         info = self._channels.get(topic)
         if info is None:
-            raise KeyError(f"topic {topic!r} is not registered; call add_topic first")
+            raise UnknownTopicError(f"topic {topic!r} is not registered; call add_topic first")
         seq = self._sequence[info.channel_id] = self._sequence[info.channel_id] + 1
         log_time = max(int(log_time_ns), 0)
         publish_time = log_time if publish_time_ns is None else max(int(publish_time_ns), 0)
@@ -192,7 +208,10 @@ class McapLogWriter:
         self.poll()
 
     def poll(self) -> bool:
-        """Close the open chunk if it is ``chunk_interval_s`` old; True if one was closed."""
+        """Close the open chunk if it is ``chunk_interval_s`` old; True if one was closed.
+
+        A closed writer returns False; raises OSError on a write failure.
+        """
         if self.closed or self._chunk_opened is None:
             return False
         if self._clock() - self._chunk_opened < float(self.options.chunk_interval_s):
@@ -201,7 +220,10 @@ class McapLogWriter:
         return True
 
     def flush(self) -> None:
-        """Close the open chunk (if it holds messages) and hand everything to the OS."""
+        """Close the open chunk (if it holds messages) and hand everything to the OS.
+
+        Raises WriterClosedError after :meth:`close`, OSError on a write failure.
+        """
         self._check_open()
         self._writer.flush()
         self._chunk_opened = None
@@ -209,7 +231,10 @@ class McapLogWriter:
         self._sync()
 
     def close(self) -> None:
-        """Finish the file (last chunk, summary, statistics, footer). Idempotent."""
+        """Finish the file (last chunk, summary, statistics, footer). Idempotent.
+
+        Raises OSError if the summary cannot be written (the file is closed all the same).
+        """
         if self.closed:
             return
         try:
@@ -219,7 +244,7 @@ class McapLogWriter:
             self.closed = True
             self._file.close()
 
-    def __enter__(self) -> "McapLogWriter":
+    def __enter__(self) -> McapLogWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -228,7 +253,7 @@ class McapLogWriter:
     # -- internals ----------------------------------------------------------------------
     def _check_open(self) -> None:
         if self.closed:
-            raise ValueError(f"path: MCAP writer for {self.path} is already closed")
+            raise WriterClosedError(f"path: MCAP writer for {self.path} is already closed")
 
     def _after_write(self) -> None:
         """Hand a chunk the mcap writer closed on its own (size bound) to the OS at once."""
