@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import random
 import signal
 import subprocess
@@ -259,7 +260,11 @@ def test_sigkill_at_a_random_moment_then_resume_equals_uninterrupted(tmp_path):
     args = ("--seed", "5", "--max-iterations", "500", "--learning-rate", "0.03")
     ref = tmp_path / "ref"
     subprocess.run(_tune_cmd(ref, *args), check=True, capture_output=True, timeout=120)
-    rnd = random.Random()
+    # The kill moment is drawn from a printed seed; replay a failure with
+    # QUAD_MPC_SIGKILL_SEED=<seed> (pytest shows the printed line and the assertion names it).
+    seed = int(os.environ.get("QUAD_MPC_SIGKILL_SEED", random.SystemRandom().randrange(2**32)))
+    print(f"SIGKILL moments: QUAD_MPC_SIGKILL_SEED={seed}")
+    rnd = random.Random(seed)
     for attempt in range(2):
         out = tmp_path / f"killed{attempt}"
         kill_after = rnd.randint(0, 50)
@@ -278,9 +283,10 @@ def test_sigkill_at_a_random_moment_then_resume_equals_uninterrupted(tmp_path):
         time.sleep(rnd.uniform(0, 0.006))  # land anywhere inside an iteration
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
-        assert proc.returncode == -signal.SIGKILL  # killed mid-run, not finished
+        assert proc.returncode == -signal.SIGKILL, f"seed {seed}: finished before the kill"
         subprocess.run(_tune_cmd(out, "--resume"), check=True, capture_output=True, timeout=120)
-        assert comparable(out) == comparable(ref), f"kill after iteration {kill_after}"
+        moment = f"QUAD_MPC_SIGKILL_SEED={seed}, attempt {attempt}, kill after iteration {kill_after}"
+        assert comparable(out) == comparable(ref), moment
 
 
 def test_tune_command_with_real_episodes_writes_all_files(tmp_path, capsys):

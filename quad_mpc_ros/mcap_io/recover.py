@@ -8,6 +8,7 @@ and footer, so every MCAP reader opens it. A complete input is simply re-written
 """
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,7 +85,7 @@ def recover(
 
 
 def _salvage(
-    stream,
+    stream: io.BufferedReader,
     writer: Writer,
     status: ScanStatus,
     schema_map: dict[int, int],
