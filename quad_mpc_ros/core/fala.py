@@ -38,14 +38,18 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from fractions import Fraction
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
+from .errors import CheckpointError, ValidationError
+from .validation import integer
 from .weights import N_Q, N_R
 
 STATE_VERSION = 1
-REINFORCEMENTS = ("paper", "spec")
+Reinforcement = Literal["paper", "spec"]
+"""Eq. 15 variant (module docstring); :data:`REINFORCEMENTS` lists them (one source of truth)."""
+REINFORCEMENTS: tuple[Reinforcement, ...] = get_args(Reinforcement)
 # Automaton names: Q_i diagonal in SPEC 1 state order, then R_i diagonal (U1..U4).
 AUTOMATON_NAMES = (
     "q_x", "q_y", "q_z", "q_phi", "q_theta", "q_psi",
@@ -63,6 +67,10 @@ class FalaConfig:
     learning_rate: lambda of eq. 17. reward_bound: Rb of eq. 16.
     convergence_threshold: probability every automaton's best action must reach.
     reinforcement: eq. 15 variant, ``"paper"`` or ``"spec"`` (module docstring).
+
+    Raises ValidationError (a ValueError) for an empty or non-finite/negative action set, a
+    count that is not an integer >= 0 (bools rejected), no automaton at all, a non-finite or
+    non-positive rate or bound, a threshold outside (0, 1], or an unknown variant.
     """
 
     actions: tuple[float, ...] = tuple(float(2**k) for k in range(10))
@@ -71,37 +79,34 @@ class FalaConfig:
     learning_rate: float = 0.01
     reward_bound: float = 20.0
     convergence_threshold: float = 0.95
-    reinforcement: str = "paper"
+    reinforcement: Reinforcement | str = "paper"  # validated against REINFORCEMENTS
 
     def __post_init__(self) -> None:
         actions = tuple(float(a) for a in self.actions)
         object.__setattr__(self, "actions", actions)
         if len(actions) < 1:
-            raise ValueError("FalaConfig.actions must not be empty")
+            raise ValidationError("FalaConfig.actions must not be empty")
         if not all(math.isfinite(a) and a >= 0 for a in actions):
-            raise ValueError(f"FalaConfig.actions must be finite and >= 0, got {actions}")
+            raise ValidationError(f"FalaConfig.actions must be finite and >= 0, got {actions}")
         for name in ("n_q", "n_r"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or int(v) != v or v < 0:
-                raise ValueError(f"FalaConfig.{name} must be a non-negative integer, got {v!r}")
-            object.__setattr__(self, name, int(v))
+            object.__setattr__(self, name, integer(getattr(self, name), f"FalaConfig.{name}", 0))
         if self.n_q + self.n_r < 1:
-            raise ValueError("FalaConfig needs at least one automaton (n_q + n_r >= 1)")
+            raise ValidationError("FalaConfig needs at least one automaton (n_q + n_r >= 1)")
         if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
-            raise ValueError(
+            raise ValidationError(
                 f"FalaConfig.learning_rate must be finite and > 0, got {self.learning_rate!r}"
             )
         if not (math.isfinite(self.reward_bound) and self.reward_bound > 0):
-            raise ValueError(
+            raise ValidationError(
                 f"FalaConfig.reward_bound must be finite and > 0, got {self.reward_bound!r}"
             )
         if not (0 < self.convergence_threshold <= 1):
-            raise ValueError(
+            raise ValidationError(
                 "FalaConfig.convergence_threshold must be in (0, 1], "
                 f"got {self.convergence_threshold!r}"
             )
         if self.reinforcement not in REINFORCEMENTS:
-            raise ValueError(
+            raise ValidationError(
                 f"FalaConfig.reinforcement must be one of {REINFORCEMENTS}, "
                 f"got {self.reinforcement!r}"
             )
@@ -140,17 +145,20 @@ class FalaStep:
     reward: float
 
 
-def reinforcement_signal(cost: float, j_min: float, j_mean: float, variant: str = "paper") -> float:
+def reinforcement_signal(
+    cost: float, j_min: float, j_mean: float, variant: Reinforcement | str = "paper"
+) -> float:
     """Rc(n) of eq. 15 in [0, 1], for the ``"paper"`` or ``"spec"`` variant (module docstring).
 
     j_min and j_mean must already include ``cost``. Exact rational arithmetic; zero denominators
-    follow the documented limits (numerator <= 0 -> 0, else 1).
+    follow the documented limits (numerator <= 0 -> 0, else 1). Raises ValidationError for an
+    unknown variant or a non-finite value.
     """
     if variant not in REINFORCEMENTS:
-        raise ValueError(f"variant must be one of {REINFORCEMENTS}, got {variant!r}")
+        raise ValidationError(f"variant must be one of {REINFORCEMENTS}, got {variant!r}")
     for name, v in (("cost", cost), ("j_min", j_min), ("j_mean", j_mean)):
         if not math.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v!r}")
+            raise ValidationError(f"{name} must be finite, got {v!r}")
     c, lo, mean = Fraction(cost), Fraction(j_min), Fraction(j_mean)
     num = mean - c
     den = (c - lo) if variant == "paper" else (mean - lo)
@@ -165,13 +173,13 @@ class FALA:
     """A bank of Nr finite action-set learning automata choosing the MPC's Q_i/R_i diagonals.
 
     ``FALA(config=FalaConfig(), seed=None)``; see the module docstring for the algorithm.
+    Raises ValidationError for a seed that is not an integer >= 0 (bools rejected) or None.
     """
 
     def __init__(self, config: FalaConfig | None = None, seed: int | None = None) -> None:
         self.config = config if config is not None else FalaConfig()
-        if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        self._rng = np.random.default_rng(None if seed is None else int(seed))
+        seed = None if seed is None else integer(seed, "seed", 0)
+        self._rng = np.random.default_rng(seed)
         self._actions = np.asarray(self.config.actions, dtype=float)
         na, nr = self.config.n_actions, self.config.n_automata
         self._p = np.full((nr, na), 1.0 / na)  # eq. 13
@@ -232,7 +240,8 @@ class FALA:
 
     # ---- weights -----------------------------------------------------------------------
     def weights_for(self, indices: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Weights (q (n_q,), r (n_r,)) of the action indices (Nr,)."""
+        """Weights (q (n_q,), r (n_r,)) of the action indices (Nr,); ValidationError for
+        indices of the wrong shape, type or range."""
         idx = self._check_indices(indices)
         w = self._actions[idx]
         return w[: self.config.n_q].copy(), w[self.config.n_q :].copy()
@@ -276,17 +285,18 @@ class FALA:
         """Reinforce with the episode cost J_LA(n) (eqs. 15-17) of ``indices`` or the last sample.
 
         ``cost`` must be finite (a diverged episode must report its finite penalty); otherwise
-        ValueError is raised and the state is left unchanged.
+        ValidationError (a ValueError) is raised and the state is left unchanged; also for
+        ``indices`` of the wrong shape or range, or no indices and no preceding sample.
         """
         try:
             cost = float(cost)
         except (TypeError, ValueError):
-            raise ValueError(f"cost must be a finite number, got {cost!r}") from None
+            raise ValidationError(f"cost must be a finite number, got {cost!r}") from None
         if not math.isfinite(cost):
-            raise ValueError(f"cost must be finite, got {cost!r} (report a finite penalty)")
+            raise ValidationError(f"cost must be finite, got {cost!r} (report a finite penalty)")
         if indices is None:
             if self._pending is None:
-                raise ValueError("update() needs indices or a preceding sample()")
+                raise ValidationError("update() needs indices or a preceding sample()")
             idx = self._pending
         else:
             idx = self._check_indices(indices)
@@ -309,11 +319,11 @@ class FALA:
     def _check_indices(self, indices: Any) -> np.ndarray:
         idx = np.asarray(indices)
         if idx.shape != (self.config.n_automata,) or not np.issubdtype(idx.dtype, np.integer):
-            raise ValueError(
+            raise ValidationError(
                 f"indices must be {self.config.n_automata} integers, got {np.asarray(indices)!r}"
             )
         if np.any(idx < 0) or np.any(idx >= self.config.n_actions):
-            raise ValueError(f"indices must be in [0, {self.config.n_actions}), got {idx.tolist()}")
+            raise ValidationError(f"indices must be in [0, {self.config.n_actions}), got {idx.tolist()}")
         return idx.astype(np.int64)
 
     # ---- persistence -------------------------------------------------------------------
@@ -343,19 +353,20 @@ class FALA:
 
     @classmethod
     def from_state_dict(cls, d: Mapping[str, Any]) -> FALA:
-        """Rebuild an instance from :meth:`state_dict` output; raises ValueError when invalid."""
+        """Rebuild an instance from :meth:`state_dict` output; raises CheckpointError (a ValueError)
+        when invalid, ValidationError for an invalid stored configuration."""
         try:
             if d.get("version") != STATE_VERSION:
-                raise ValueError(f"unsupported FALA state version {d.get('version')!r}")
+                raise CheckpointError(f"unsupported FALA state version {d.get('version')!r}")
             config = FalaConfig(**d["config"])
             obj = cls(config)
             p = np.array(d["probabilities"], dtype=float)
             if p.shape != obj._p.shape:
-                raise ValueError(f"probabilities shape {p.shape} != {obj._p.shape}")
+                raise CheckpointError(f"probabilities shape {p.shape} != {obj._p.shape}")
             if not (np.all(np.isfinite(p)) and np.all(p >= 0) and np.all(p <= 1)):
-                raise ValueError("probabilities must be finite and within [0, 1]")
+                raise CheckpointError("probabilities must be finite and within [0, 1]")
             if not np.allclose(p.sum(axis=1), 1.0, rtol=0, atol=1e-9):
-                raise ValueError("each automaton's probabilities must sum to 1")
+                raise CheckpointError("each automaton's probabilities must sum to 1")
             obj._p = p
             obj._iteration = int(d["iteration"])
             obj._j_min = math.inf if d["j_min"] is None else float(d["j_min"])
@@ -375,12 +386,12 @@ class FALA:
             if bit_gen_cls is None or not isinstance(bit_gen_cls, type) or not issubclass(
                 bit_gen_cls, np.random.BitGenerator
             ):
-                raise ValueError(f"unknown bit generator {rng['bit_generator']!r}")
+                raise CheckpointError(f"unknown bit generator {rng['bit_generator']!r}")
             bg = bit_gen_cls()
             bg.state = rng["state"]
             obj._rng = np.random.Generator(bg)
         except (KeyError, TypeError) as exc:
-            raise ValueError(f"invalid FALA state: {exc!r}") from None
+            raise CheckpointError(f"invalid FALA state: {exc!r}") from None
         return obj
 
 

@@ -16,10 +16,12 @@ Conventions:
            [0,  cos(phi),   sin(phi) cos(theta) ],
            [0, -sin(phi),   cos(phi) cos(theta) ]]
 
-  W is singular at |theta| = pi/2 (gimbal lock); the inverse raises ValueError there.
+  W is singular at |theta| = pi/2 (gimbal lock); the inverse raises ValidationError there.
 
 All functions work on plain floats internally (the per-message cost matters in the nodes);
-inputs may be sequences or numpy arrays, outputs are numpy arrays.
+inputs may be sequences or numpy arrays (:data:`Vector`), outputs are numpy arrays. Every
+public function raises ValidationError (a ValueError) for a vector with the wrong number of
+entries (the ``*_tuple`` / float versions do no checks and raise nothing of their own).
 """
 from __future__ import annotations
 
@@ -28,20 +30,25 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .errors import ValidationError
+
 #: |cos(theta)| below this counts as gimbal lock in :func:`body_rates_to_euler_rates`.
 GIMBAL_EPS = 1e-9
 
+#: A vector argument: a sequence of floats or a numpy array.
+Vector = Sequence[float] | np.ndarray
 
-def _vec(v: Sequence[float], n: int, name: str) -> tuple[float, ...]:
+
+def _vec(v: Vector, n: int, name: str) -> tuple[float, ...]:
     if type(v) in (list, tuple) and len(v) == n and all(type(e) is float for e in v):
         return tuple(v)  # fast path (the nodes' per-message calls): already n floats
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(v)}")
+        raise ValidationError(f"{name} must have {n} entries, got shape {np.shape(v)}")
     return tuple(a.tolist())
 
 
-def euler_to_quaternion(euler: Sequence[float]) -> np.ndarray:
+def euler_to_quaternion(euler: Vector) -> np.ndarray:
     """ZYX Euler angles (phi, theta, psi) in rad -> unit quaternion (x, y, z, w), (4,)."""
     return np.array(quaternion_tuple(*_vec(euler, 3, "euler")))
 
@@ -59,16 +66,16 @@ def quaternion_tuple(phi: float, theta: float, psi: float) -> tuple[float, float
     )
 
 
-def quaternion_to_euler(quat: Sequence[float]) -> np.ndarray:
+def quaternion_to_euler(quat: Vector) -> np.ndarray:
     """Quaternion (x, y, z, w), any non-zero norm -> ZYX Euler (phi, theta, psi) in rad, (3,).
 
-    phi, psi in [-pi, pi], theta in [-pi/2, pi/2]. Raises ValueError for a zero or non-finite
+    phi, psi in [-pi, pi], theta in [-pi/2, pi/2]. Raises ValidationError for a zero or non-finite
     quaternion.
     """
     x, y, z, w = _vec(quat, 4, "quaternion")
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if not (math.isfinite(n) and n > 0.0):
-        raise ValueError(f"quaternion must be finite and non-zero, got {(x, y, z, w)}")
+        raise ValidationError(f"quaternion must be finite and non-zero, got {(x, y, z, w)}")
     x, y, z, w = x / n, y / n, z / n, w / n
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = 2.0 * (w * y - z * x)
@@ -77,7 +84,7 @@ def quaternion_to_euler(quat: Sequence[float]) -> np.ndarray:
     return np.array([phi, theta, psi])
 
 
-def rotation_matrix(euler: Sequence[float]) -> np.ndarray:
+def rotation_matrix(euler: Vector) -> np.ndarray:
     """R_EB = Rz(psi) Ry(theta) Rx(phi), (3, 3): body-frame vectors -> world (ENU) frame."""
     return _rotation(*_vec(euler, 3, "euler"))
 
@@ -97,17 +104,17 @@ def _rotation(phi: float, theta: float, psi: float) -> np.ndarray:
     ).reshape(3, 3)
 
 
-def world_to_body_velocity(euler: Sequence[float], v_world: Sequence[float]) -> np.ndarray:
+def world_to_body_velocity(euler: Vector, v_world: Vector) -> np.ndarray:
     """World-frame velocity xi_dot (m/s, (3,)) -> body-frame velocity v_B = R^T xi_dot, (3,)."""
     return rotation_matrix(euler).T @ np.array(_vec(v_world, 3, "v_world"))
 
 
-def body_to_world_velocity(euler: Sequence[float], v_body: Sequence[float]) -> np.ndarray:
+def body_to_world_velocity(euler: Vector, v_body: Vector) -> np.ndarray:
     """Body-frame velocity v_B (m/s, (3,)) -> world-frame velocity xi_dot = R v_B, (3,)."""
     return rotation_matrix(euler) @ np.array(_vec(v_body, 3, "v_body"))
 
 
-def euler_rates_to_body_rates(euler: Sequence[float], euler_rates: Sequence[float]) -> np.ndarray:
+def euler_rates_to_body_rates(euler: Vector, euler_rates: Vector) -> np.ndarray:
     """Euler rates (phid, thetad, psid) in rad/s -> body angular velocity (p, q, r), (3,)."""
     phi, theta, _ = _vec(euler, 3, "euler")
     return _body_rates(phi, theta, *_vec(euler_rates, 3, "euler_rates"))
@@ -126,28 +133,28 @@ def _body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: floa
     )
 
 
-def body_rates_to_euler_rates(euler: Sequence[float], body_rates: Sequence[float]) -> np.ndarray:
+def body_rates_to_euler_rates(euler: Vector, body_rates: Vector) -> np.ndarray:
     """Body angular velocity (p, q, r) in rad/s -> Euler rates (phid, thetad, psid), (3,).
 
-    Raises ValueError at gimbal lock (|cos(theta)| < GIMBAL_EPS).
+    Raises ValidationError at gimbal lock (|cos(theta)| < GIMBAL_EPS).
     """
     phi, theta, _ = _vec(euler, 3, "euler")
     return _euler_rates(phi, theta, *_vec(body_rates, 3, "body_rates"))
 
 
 def _euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> np.ndarray:
-    """Float version of :func:`body_rates_to_euler_rates` (ValueError at gimbal lock), (3,)."""
+    """Float version of :func:`body_rates_to_euler_rates` (ValidationError at gimbal lock), (3,)."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     if abs(ct) < GIMBAL_EPS:
-        raise ValueError(f"Euler rates are undefined at gimbal lock (theta = {theta})")
+        raise ValidationError(f"Euler rates are undefined at gimbal lock (theta = {theta})")
     dtheta = cf * q - sf * r
     dpsi = (sf * q + cf * r) / ct
     dphi = p + st * dpsi
     return np.array([dphi, dtheta, dpsi])
 
 
-def state_to_odometry(x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def state_to_odometry(x: Vector) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Model state (12,) -> (position (3,), quaternion (x, y, z, w), v_body (3,), omega_body (3,)).
 
     Position in m (world, ENU), v_body in m/s and omega_body in rad/s, both in the body frame
@@ -164,14 +171,14 @@ def state_to_odometry(x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def odometry_to_state(
-    position: Sequence[float],
-    quaternion: Sequence[float],
-    v_body: Sequence[float],
-    omega_body: Sequence[float],
+    position: Vector,
+    quaternion: Vector,
+    v_body: Vector,
+    omega_body: Vector,
 ) -> np.ndarray:
     """Inverse of :func:`state_to_odometry`: REP-147 pose and body twist -> model state (12,).
 
-    The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValueError on a
+    The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValidationError on a
     zero/non-finite quaternion or at gimbal lock.
     """
     phi, theta, psi = quaternion_to_euler(quaternion).tolist()
@@ -183,6 +190,6 @@ def odometry_to_state(
     return out
 
 
-def yaw_from_quaternion(quat: Sequence[float]) -> float:
+def yaw_from_quaternion(quat: Vector) -> float:
     """Heading psi (rad, ZYX yaw) of a quaternion (x, y, z, w)."""
     return float(quaternion_to_euler(quat)[2])

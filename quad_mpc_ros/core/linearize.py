@@ -7,17 +7,23 @@ They are written out in closed form here and checked against finite differences 
 from __future__ import annotations
 
 import math
+from typing import Literal, get_args
 
 import numpy as np
 from scipy.linalg import expm
 
+from .errors import ValidationError
 from .params import QuadParams
+from .validation import finite_float
 
-METHODS = ("euler", "zoh")
+Discretization = Literal["euler", "zoh"]
+"""Discretisation method of the hover model; :data:`METHODS` lists them (one source of truth)."""
+METHODS: tuple[Discretization, ...] = get_args(Discretization)
 
 
 def hover_jacobians(p: QuadParams = QuadParams(), yaw: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time Jacobians (Ac (12, 12), Bc (12, 4)) at hover with heading ``yaw`` (rad)."""
+    """Continuous-time Jacobians (Ac (12, 12), Bc (12, 4)) at hover with heading ``yaw`` (rad);
+    raises nothing (``p`` is validated on construction)."""
     ac = np.zeros((12, 12))
     bc = np.zeros((12, 4))
     ac[0:3, 6:9] = np.eye(3)
@@ -35,19 +41,21 @@ def hover_jacobians(p: QuadParams = QuadParams(), yaw: float = 0.0) -> tuple[np.
 
 
 def hover_model(
-    p: QuadParams = QuadParams(), dt: float | None = None, method: str = "euler", yaw: float = 0.0
+    p: QuadParams = QuadParams(),
+    dt: float | None = None,
+    method: Discretization | str = "euler",
+    yaw: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Discrete hover model (A (12, 12), B (12, 4)) for step ``dt`` (s, default ``p.dt``).
 
     method "euler": A = I + Ac T, B = Bc T, as in the paper (eq. 7).
     method "zoh": exact zero-order-hold discretisation via the matrix exponential (SPEC 4 choice).
+    Raises ValidationError (a ValueError) for a non-finite or non-positive ``dt`` or an unknown
+    ``method``.
     """
-    if dt is None:
-        dt = p.dt
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    dt = finite_float(p.dt if dt is None else dt, "dt", strictly_positive=True)
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise ValidationError(f"method must be one of {METHODS}, got {method!r}")
     ac, bc = hover_jacobians(p, yaw)
     if method == "euler":
         return np.eye(12) + ac * dt, bc * dt  # eq. 7
