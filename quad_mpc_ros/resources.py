@@ -7,7 +7,8 @@ PACKAGE = "quad_mpc_ros"
 
 
 def share_dir() -> Path:
-    """The package's share directory: ament index first, else the source checkout."""
+    """The package's share directory: ament index first, else the source checkout; raises
+    nothing (an ament lookup failure falls back to the checkout)."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
@@ -20,7 +21,8 @@ def share_dir() -> Path:
 
 
 def config_path(name: str) -> Path:
-    """Path of ``config/<name>`` (e.g. ``config_path("mpc.yaml")``)."""
+    """Path of ``config/<name>`` (e.g. ``config_path("mpc.yaml")``); raises FileNotFoundError
+    when there is no such file."""
     path = share_dir() / "config" / name
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from quad_mpc_ros.core.episode import DivergenceBounds
+from quad_mpc_ros.core.errors import CheckpointError, ValidationError
 from quad_mpc_ros.core.fala import FALA, FalaConfig, reinforcement_signal
 
 VARIANTS = ("paper", "spec")
@@ -58,16 +59,29 @@ def test_initial_state_is_uniform_over_the_paper_actions():
         {"convergence_threshold": 0.0},
         {"convergence_threshold": 1.5},
         {"reinforcement": "other"},
+        {"n_q": True},  # a bool is not a count
+        {"n_r": 2.5},
     ],
 )
 def test_config_rejects_bad_values(kwargs):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValidationError):  # a ValueError
         FalaConfig(**kwargs)
 
 
-def test_bad_seed_is_rejected():
-    with pytest.raises(ValueError, match="seed"):
-        FALA(seed=-3)
+@pytest.mark.parametrize("seed", [-3, True, 1.5])
+def test_bad_seed_is_rejected(seed):
+    with pytest.raises(ValidationError, match="seed"):
+        FALA(seed=seed)
+
+
+def test_reinforcement_variants_have_one_source_of_truth():
+    from typing import get_args
+
+    from quad_mpc_ros.core.fala import REINFORCEMENTS, Reinforcement
+
+    assert get_args(Reinforcement) == REINFORCEMENTS == ("paper", "spec")
+    for variant in REINFORCEMENTS:
+        assert FalaConfig(reinforcement=variant).reinforcement == variant
 
 
 # ---- eq. 15 ---------------------------------------------------------------------------------
@@ -330,10 +344,11 @@ def test_state_dict_keeps_a_pending_sample():
         lambda d: d.update(probabilities=[[0.1] * 9] * 16),
         lambda d: d["rng"].update(bit_generator="NoSuchGenerator"),
         lambda d: d.update(pending=[99] * 16),
+        lambda d: d["config"].update(n_q=-1),
     ],
 )
 def test_from_state_dict_rejects_invalid_state(mutate):
     d = json.loads(json.dumps(FALA(seed=1).state_dict()))
     mutate(d)
-    with pytest.raises(ValueError):
+    with pytest.raises(CheckpointError):  # a ValueError
         FALA.from_state_dict(d)

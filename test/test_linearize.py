@@ -4,7 +4,8 @@ import pytest
 from scipy.linalg import expm
 
 from quad_mpc_ros.core.dynamics import state_derivative
-from quad_mpc_ros.core.linearize import hover_jacobians, hover_model
+from quad_mpc_ros.core.errors import ValidationError
+from quad_mpc_ros.core.linearize import METHODS, Discretization, hover_jacobians, hover_model
 
 
 def _fd_jacobians(p, yaw, h=1e-6):
@@ -50,5 +51,17 @@ def test_zoh_matches_expm_and_euler_to_first_order(params):
 
 
 def test_bad_method(params):
-    with pytest.raises(ValueError, match="method"):
+    with pytest.raises(ValidationError, match="method"):
         hover_model(params, 0.1, "rk45")
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.1, float("nan"), True])
+def test_bad_step_is_a_validation_error(params, dt):
+    with pytest.raises(ValidationError, match="dt"):
+        hover_model(params, dt)
+
+
+def test_methods_have_one_source_of_truth():
+    from typing import get_args
+
+    assert get_args(Discretization) == METHODS == ("euler", "zoh")

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from quad_mpc_ros.core.errors import ValidationError, WeightsError
 from quad_mpc_ros.core.linearize import hover_model
 from quad_mpc_ros.core.lqr import DARE_EPSILON, stabilizing_gain
 from quad_mpc_ros.core.weights import PAPER_LEARNED, TRIAL_AND_ERROR
@@ -24,7 +25,7 @@ def test_dare_residual_and_stability(params, ws):
 
 def test_shape_mismatch(params):
     a, b = hover_model(params)
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ValidationError, match="shape"):
         stabilizing_gain(a, b, np.ones(11), np.ones(4))
 
 
@@ -33,5 +34,5 @@ def test_unregulated_mode_is_rejected(params):
     a, b = hover_model(params)
     q = np.ones(12)
     q[[5, 11]] = 0.0
-    with pytest.raises(ValueError, match="no stabilising law"):
+    with pytest.raises(WeightsError, match="no stabilising law"):
         stabilizing_gain(a, b, q, np.array([10.0, 0.0, 0.0, 0.0]))

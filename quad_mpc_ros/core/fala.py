@@ -353,8 +353,8 @@ class FALA:
 
     @classmethod
     def from_state_dict(cls, d: Mapping[str, Any]) -> FALA:
-        """Rebuild an instance from :meth:`state_dict` output; raises CheckpointError (a ValueError)
-        when invalid, ValidationError for an invalid stored configuration."""
+        """Rebuild an instance from :meth:`state_dict` output; raises CheckpointError (a
+        ValidationError, so a ValueError) for any invalid state, stored configuration included."""
         try:
             if d.get("version") != STATE_VERSION:
                 raise CheckpointError(f"unsupported FALA state version {d.get('version')!r}")
@@ -390,7 +390,9 @@ class FALA:
             bg = bit_gen_cls()
             bg.state = rng["state"]
             obj._rng = np.random.Generator(bg)
-        except (KeyError, TypeError) as exc:
+        except CheckpointError:
+            raise
+        except (KeyError, TypeError, ValidationError) as exc:  # incl. a bad stored config/indices
             raise CheckpointError(f"invalid FALA state: {exc!r}") from None
         return obj
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -12,9 +13,10 @@ def _finite_or_none(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
 
 
-def episode_summary(res: EpisodeResult) -> dict:
+def episode_summary(res: EpisodeResult) -> dict[str, Any]:
     """JSON-ready summary: cost (eq. 14), final error (m), max |angle| (rad), max |rate| (rad/s),
-    U1 range (N), solver failures, solve time p50/p99 (ms), steps, diverged, closed-form share."""
+    U1 range (N), solver failures, solve time p50/p99 (ms), steps, diverged, closed-form share.
+    Raises nothing for a well-formed result (empty episodes give None entries)."""
     st = res.states
     times_ms = 1e3 * res.solve_times
     n = len(res.methods)
