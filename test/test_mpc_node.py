@@ -52,7 +52,8 @@ def test_lockstep_closed_loop_equals_offline_episode(ros):
     plant = ros.start_node("plant_node", params={"autostart": False, "max_steps": 150,
                                                 "min_subscribers": 2}, ros_args=ns)
     mpc = ros.start_node("mpc_node", params={"use_sim_time": True, "q_weights": QP_Q.tolist(),
-                                             "r_weights": QP_R.tolist()}, ros_args=ns)
+                                             "r_weights": QP_R.tolist(), "target": [0.0, 0.0, 0.0, 0.0]},
+                         ros_args=ns)
     node = ros.node("probe")
     sent: dict[str, dict[int, int]] = {"odom": {}, "cmd": {}}
 
@@ -211,7 +212,7 @@ def test_live_weight_change_and_rejection(probe):
         ({"q_weights": [1.0] * 11 + [-1.0]}, ">= 0"),
         ({"r_weights": [1.0, math.nan, 1.0, 1.0]}, "finite"),
         ({"q_weights": [0.0] * 12}, "all zero"),
-        ({"q_weights": "abc"}, "list of numbers"),
+        ({"q_weights": "abc"}, "Wrong parameter type"),  # statically typed: DOUBLE_ARRAY
         # valid numbers, but yaw and its rate unpenalised with free torques: no stabilising law
         ({"q_weights": [1.0] * 5 + [0.0] + [1.0] * 5 + [0.0]}, "stabilising"),
     ]
@@ -293,7 +294,8 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     probe.setpoint_pub.publish(_setpoint([100.0, 0.0, 1.0]))
     v = _until_status(probe, x, lambda v: _floats(v["target"])[0] > 5.0, "the clamped setpoint")
     np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
-    assert "clamped" in v["last_problem"]
+    assert "carrot" in v["last_problem"] and v["target_mode"] == "goal"
+    np.testing.assert_allclose(_floats(v["goal"]), [100.0, 0.0, 1.0, 0.0], atol=1e-9)  # goal kept
     # non-finite or foreign-frame setpoints are rejected; the target stays
     n0 = int(v["rejected_setpoints"])
     probe.setpoint_pub.publish(_setpoint([math.nan, 0.0, 1.0]))
@@ -303,6 +305,10 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     assert "frame 'map'" in v["last_problem"]
     np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
     assert "setpoint rejected" in probe.proc.output()
+    # last_problem clears when its condition clears: an accepted, near setpoint ends both
+    probe.setpoint_pub.publish(_setpoint([2.0, 0.0, 1.0]))
+    v = _until_status(probe, x, lambda v: _floats(v["target"])[0] == 2.0, "the new near setpoint")
+    assert v["last_problem"] == ""
 
 
 @pytest.mark.parametrize("name, value", [("q_weights", [1.0, 2.0]), ("horizon", 0)])

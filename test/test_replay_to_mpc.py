@@ -39,7 +39,8 @@ def odom_log(tmp_path):
 
 def test_mpc_answers_replayed_odometry_like_the_offline_episode(ros, odom_log):
     path, res = odom_log
-    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "publish_path": False})
+    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "publish_path": False,
+                                             "target": [0.0, 0.0, 0.0]})
     node = ros.node("probe")
     cmds = Collector(node, WrenchStamped, "/cmd/wrench")
     ros.spin_until(cmds.connected, 20, "mpc_node's cmd/wrench", outputs(mpc))

@@ -30,7 +30,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.logging import get_logger
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from ..core import frames
 from ..core.params import Limits, QuadParams
@@ -57,6 +59,32 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+#: Odometry subscription of a controller: best effort with a small depth. It matches reliable
+#: and best-effort publishers alike (vehicle drivers publish sensor-data QoS), and a slow
+#: controller never works through a backlog of old odometry.
+ODOM_SUB_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Odometry publisher of the simulated plant: reliable (it matches reliable subscribers such as
+#: the tuner and the recorder, which must not lose a lockstep step, and best-effort ones such as
+#: the MPC), deep enough for a lagging reliable reader.
+ODOM_PUB_QOS = CONTROL_QOS
+#: Commands (cmd/wrench), both ends: reliable, keep-last with a small depth (only the newest
+#: command matters; lockstep answers are matched by stamp).
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def qos_overrides() -> QoSOverridingOptions:
+    """QoS overriding options for every publisher and subscription (history, depth,
+    reliability): parameters ``qos_overrides.<topic>.<publisher|subscription>.<policy>``,
+    read-only, set from a parameter file (config/qos_overrides.yaml)."""
+    return QoSOverridingOptions.with_default_policies()
+
+
 CONFIG_ERRORS = (ValueError, ParameterException, FileNotFoundError)
 
 
@@ -65,6 +93,26 @@ class ConfigError(ValueError):
 
 
 # ---- main pattern -------------------------------------------------------------------------
+HELP_FLAGS = ("-h", "--help")
+
+
+def print_help_if_requested(args: Sequence[str] | None, usage: str, executable: str) -> bool:
+    """``--help`` / ``-h`` among the arguments before ``--ros-args`` (default ``sys.argv[1:]``):
+    print ``usage`` (e.g. the node module's docstring) under a ``usage:`` line and return True,
+    without touching ROS. Use in ``main``: ``if print_help_if_requested(args, __doc__, exe):
+    return 0``."""
+    import sys
+
+    argv = list(sys.argv if args is None else args)
+    if "--ros-args" in argv:
+        argv = argv[: argv.index("--ros-args")]
+    if not any(a in HELP_FLAGS for a in argv):
+        return False
+    print(f"usage: ros2 run quad_mpc_ros {executable} [--ros-args -p NAME:=VALUE "
+          f"--params-file FILE -r __ns:=/NS ...]\n\n{usage.strip()}")
+    return True
+
+
 def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None) -> int:
     """Initialise rclpy, construct ``factory()``, spin until shutdown or ``node.done``; exit code.
 
@@ -246,16 +294,78 @@ def diagnostic_status(
 def declare(node, name: str, default: Any, description: str = "", read_only: bool = True) -> Any:
     """Declare ``name`` with ``default`` and return its (possibly overridden) value.
 
-    Floats and float lists use dynamic typing so integer overrides are accepted; use the
-    ``as_*`` helpers to convert and check the value.
+    Float and float-list parameters are statically typed (DOUBLE / DOUBLE_ARRAY) and take
+    integer values as floats without changing their type (``-p dt:=1``, ``q_weights:=[1, 2]``,
+    at start-up and through ``set_parameters``; see :func:`declare_floats`). Other values keep
+    the type of their default. Use the ``as_*`` helpers to check the value.
     """
-    dynamic = isinstance(default, float) or (
-        isinstance(default, (list, tuple)) and any(isinstance(v, float) for v in default)
-    )
-    desc = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic)
     if isinstance(default, tuple):
         default = list(default)
+    is_float = isinstance(default, float)
+    is_float_list = isinstance(default, list) and any(isinstance(v, float) for v in default)
+    if is_float or is_float_list:
+        ptype = Parameter.Type.DOUBLE if is_float else Parameter.Type.DOUBLE_ARRAY
+        return declare_floats(node, name, ptype, default, description, read_only)
+    desc = ParameterDescriptor(description=description, read_only=read_only)
     return node.declare_parameter(name, default, desc).value
+
+
+def declare_floats(
+    node, name: str, ptype: Parameter.Type, default: Any = None, description: str = "",
+    read_only: bool = True,
+) -> Any:
+    """Declare a DOUBLE or DOUBLE_ARRAY parameter that accepts integers as floats; its value.
+
+    ``default`` None: declared without a value (``None`` until set, e.g. an optional
+    ``target``); such a parameter stays dynamically typed, the node's callback checks it.
+    An override that is not numeric is returned as it is (the caller's ``as_*`` check reports
+    it). Integer values set later are converted by a pre-set callback (one per node).
+    """
+    _install_float_coercion(node)
+    node._quad_float_types[name] = ptype
+    desc = ParameterDescriptor(description=description, read_only=False, dynamic_typing=True)
+    value = node.declare_parameter(name, default, desc).value
+    as_float_value = _floats_or_none(value, ptype)
+    if as_float_value is None:
+        if value is not None and read_only:
+            node.set_descriptor(name, ParameterDescriptor(
+                description=description, read_only=True, dynamic_typing=True))
+        return value
+    static = ParameterDescriptor(description=description, read_only=read_only, type=ptype.value)
+    node.set_descriptor(name, static, Parameter(name, ptype, as_float_value).get_parameter_value())
+    return as_float_value
+
+
+def _floats_or_none(value: Any, ptype: Parameter.Type) -> Any:
+    """``value`` as float / list of floats if it is numeric of the right shape, else None."""
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if ptype == Parameter.Type.DOUBLE:
+        return float(value) if number(value) else None
+    if isinstance(value, (list, tuple)) or (hasattr(value, "__len__") and not isinstance(value, (str, bytes))):
+        items = list(value)
+        if items and all(number(v) for v in items):
+            return [float(v) for v in items]
+    return None
+
+
+def _install_float_coercion(node) -> None:
+    """Once per node: a pre-set callback turning integer values of float parameters into
+    floats, so a statically typed parameter accepts ``[1, 2]`` and keeps its type."""
+    if getattr(node, "_quad_float_types", None) is not None:
+        return
+    node._quad_float_types = {}
+
+    def coerce(params: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in params:
+            ptype = node._quad_float_types.get(p.name)
+            value = None if ptype is None or p.type_ == ptype else _floats_or_none(p.value, ptype)
+            out.append(p if value is None else Parameter(p.name, ptype, value))
+        return out
+
+    node.add_pre_set_parameters_callback(coerce)
 
 
 def as_float(value: Any, name: str, positive: bool = False, non_negative: bool = False) -> float:

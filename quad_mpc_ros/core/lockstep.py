@@ -1,0 +1,135 @@
+"""The lockstep protocol of the plant as a state machine (ROS-free; used by ``plant_node``).
+
+The plant is the time source: step k has the stamp k*dt exactly. It offers step k (publishes
+its odometry), waits for the command stamped k*dt, integrates and offers step k+1. This class
+decides *what* to do; the node does it (publish, integrate, log). Times are wall seconds from
+a monotonic clock, passed in, so every transition is unit-testable.
+
+Phases (:class:`Phase`):
+
+- STOPPED: not started (autostart false, before the first ``reset``); nothing is offered.
+- HELD: step k waits for ``min_subscribers`` matched odometry subscribers (a recorder must not
+  miss step 0); the timer offers it again until they are there.
+- WAITING: step k was published; a command stamped k*dt advances, any other is ignored.
+- PAUSED: step ``max_steps`` was published and is not run (until ``reset``).
+
+Timer decisions (:class:`Action`): re-offer step k when the graph changed (a controller or
+subscriber appeared); after ``command_timeout`` without a controller keep offering; with one,
+retry up to ``max_retries`` times, then integrate with the held command (TIME_OUT).
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from .validation import finite_float, integer
+
+Graph = tuple[int, int]  # (command publishers, odometry subscribers)
+
+
+class Phase(enum.Enum):
+    """Where the lockstep plant is (see the module docstring)."""
+
+    STOPPED = "stopped"
+    HELD = "held"
+    WAITING = "waiting"
+    PAUSED = "paused"
+
+
+class Action(enum.Enum):
+    """What the node does on a timer tick."""
+
+    NONE = "none"  # nothing to do
+    OFFER = "offer"  # (re-)publish step k (graph changed, or a held step)
+    NO_CONTROLLER = "no_controller"  # re-publish step k, log "waiting for a controller"
+    RETRY = "retry"  # re-publish step k, log the retry
+    TIME_OUT = "time_out"  # integrate with the held command and offer step k+1
+
+
+@dataclass(frozen=True)
+class LockstepConfig:
+    """dt_ns: step (ns, > 0); command_timeout: wall s (> 0); max_retries (>= 0); max_steps (>= 0,
+    0 = unlimited); min_subscribers (>= 0). Raises ValidationError on bad values."""
+
+    dt_ns: int
+    command_timeout: float = 0.5
+    max_retries: int = 2
+    max_steps: int = 0
+    min_subscribers: int = 0
+
+    def __post_init__(self) -> None:
+        integer(self.dt_ns, "dt_ns", minimum=1)
+        finite_float(self.command_timeout, "command_timeout", strictly_positive=True)
+        integer(self.max_retries, "max_retries", minimum=0)
+        integer(self.max_steps, "max_steps", minimum=0)
+        integer(self.min_subscribers, "min_subscribers", minimum=0)
+
+
+class Lockstep:
+    """Lockstep state: step index ``k``, :attr:`phase`, retry and time-out counters."""
+
+    def __init__(self, config: LockstepConfig) -> None:
+        self.config = config
+        self.k = 0
+        self.phase = Phase.STOPPED
+        self.retries = 0
+        self.timeouts = 0
+        self._published_at = 0.0
+        self._graph: Graph = (-1, -1)
+
+    @property
+    def stamp_ns(self) -> int:
+        """Stamp of step k (ns): k * dt."""
+        return self.k * self.config.dt_ns
+
+    def reset(self) -> None:
+        """Back to step 0 (sim time 0), ready to offer it (call :meth:`offer`)."""
+        self.k = 0
+        self.retries = 0
+        self.phase = Phase.HELD
+
+    def stop(self) -> None:
+        """Offer nothing until :meth:`reset` (lifecycle deactivate)."""
+        self.phase = Phase.STOPPED
+
+    def offer(self, now: float, graph: Graph) -> bool:
+        """Try to offer step k: True if the node must publish it now (then WAITING, or PAUSED
+        after step ``max_steps``); False if it is HELD for subscribers. Returns False when
+        STOPPED or PAUSED."""
+        if self.phase in (Phase.STOPPED, Phase.PAUSED):
+            return False
+        if graph[1] < self.config.min_subscribers:
+            self.phase = Phase.HELD
+            return False
+        self._published_at, self._graph = now, graph
+        self.phase = Phase.PAUSED if self.config.max_steps and self.k >= self.config.max_steps else Phase.WAITING
+        return True
+
+    def accepts(self, stamp_ns: int) -> bool:
+        """Whether a command stamped ``stamp_ns`` answers the step being waited for (others
+        are late answers to an earlier step or an earlier episode: ignored)."""
+        return self.phase is Phase.WAITING and stamp_ns == self.stamp_ns
+
+    def stepped(self) -> None:
+        """Step k was integrated: now step k+1 (call :meth:`offer` next)."""
+        self.k += 1
+        self.retries = 0
+        self.phase = Phase.HELD
+
+    def tick(self, now: float, graph: Graph) -> Action:
+        """Timer decision at wall time ``now`` (s) with the current graph."""
+        if self.phase is Phase.HELD:
+            return Action.OFFER
+        if self.phase is not Phase.WAITING:
+            return Action.NONE
+        if graph != self._graph:
+            return Action.OFFER
+        if now - self._published_at < self.config.command_timeout:
+            return Action.NONE
+        if graph[0] == 0:
+            return Action.NO_CONTROLLER
+        if self.retries < self.config.max_retries:
+            self.retries += 1
+            return Action.RETRY
+        self.timeouts += 1
+        return Action.TIME_OUT

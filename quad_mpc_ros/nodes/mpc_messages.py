@@ -1,0 +1,117 @@
+"""Messages of ``mpc_node`` (mpc_guidance): plan, markers and status, built from a core step.
+
+The node builds the optional ones (perturbation, predicted path, markers) only while someone
+subscribes (each costs ~0.1 ms per step).
+"""
+from __future__ import annotations
+
+import array
+import math
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..core import frames
+from ..core.control_loop import GuidanceLoop, StepResult
+from ..core.mpc import MpcSolution
+from . import common
+
+
+def perturbation_msg(g: np.ndarray) -> Float64MultiArray:
+    """g_0..g_{N-1} (N, 4) -> Float64MultiArray with dims ``step`` (N) and ``input`` (4)."""
+    n = g.shape[0]
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label="step", size=n, stride=n * 4),
+        MultiArrayDimension(label="input", size=4, stride=4),
+    ]
+    msg.layout.data_offset = 0
+    data = array.array("d")
+    data.frombytes(np.ascontiguousarray(g, dtype=float).tobytes())
+    msg.data = data
+    return msg
+
+
+class PathBuilder:
+    """The predicted path X_1..X_N as nav_msgs/Path (stamps odom + k dt); one message reused."""
+
+    def __init__(self, frame_id: str, dt_ns: int) -> None:
+        self.frame_id, self.dt_ns = frame_id, dt_ns
+        self._path: Path | None = None
+
+    def build(self, sol: MpcSolution, ns: int) -> Path:
+        """Fill the path for solution ``sol`` of the odometry stamped ``ns``."""
+        if self._path is None or len(self._path.poses) != len(sol.predicted_states):
+            self._path = Path()
+            self._path.header.frame_id = self.frame_id
+            self._path.poses = [PoseStamped() for _ in sol.predicted_states]
+            for ps in self._path.poses:
+                ps.header.frame_id = self.frame_id
+        msg = self._path
+        msg.header.stamp = common.ns_to_stamp(ns)
+        for k, (ps, xk) in enumerate(zip(msg.poses, sol.predicted_states.tolist()), start=1):
+            sec, nsec = divmod(ns + k * self.dt_ns, 1_000_000_000)
+            ps.header.stamp.sec, ps.header.stamp.nanosec = sec, nsec
+            p = ps.pose.position
+            p.x, p.y, p.z = xk[0], xk[1], xk[2]
+            o = ps.pose.orientation
+            o.x, o.y, o.z, o.w = frames.quaternion_tuple(xk[3], xk[4], xk[5])
+        return msg
+
+
+def _marker(ns: str, kind: int, frame_id: str, stamp, rgba: tuple[float, float, float, float]) -> Marker:
+    m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD)
+    m.header.frame_id, m.header.stamp = frame_id, stamp
+    m.pose.orientation.w = 1.0
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    return m
+
+
+def markers_msg(result: StepResult, frame_id: str, stamp) -> MarkerArray:
+    """Markers (ns ``target``: the goal or hold pose, sphere; ``carrot``: this step's target,
+    sphere; ``horizon``: predicted positions, line strip) in ``frame_id``."""
+    out = MarkerArray()
+    tgt = result.target
+    if tgt is None:
+        return out
+    goal = tgt.goal if tgt.goal is not None else tgt.target
+    for name, pos, rgba in (("target", goal, (0.1, 0.8, 0.1, 0.9)), ("carrot", tgt.target, (1.0, 0.5, 0.0, 0.9))):
+        m = _marker(name, Marker.SPHERE, frame_id, stamp, rgba)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in pos[0:3])
+        m.scale.x = m.scale.y = m.scale.z = 0.3
+        out.markers.append(m)
+    if result.solution is not None:
+        m = _marker("horizon", Marker.LINE_STRIP, frame_id, stamp, (0.2, 0.4, 1.0, 0.9))
+        m.scale.x = 0.05
+        m.points = [Point(x=p[0], y=p[1], z=p[2]) for p in result.solution.predicted_states[:, 0:3].tolist()]
+        out.markers.append(m)
+    return out
+
+
+def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: str,
+                  result: StepResult | None, stale: bool, odom_age: float, rejected: int) -> dict[str, Any]:
+    """The key/values of ``mpc/status`` (keys are a contract: see mpc_node)."""
+    tgt = result.target if result is not None else None
+    return {
+        "stamp": f"{stamp.sec}.{stamp.nanosec:09d}" if stamp is not None else "",
+        "status": sol.status if sol is not None else message,
+        "method": sol.method if sol is not None else "none",
+        "iterations": sol.iterations if sol is not None else 0,
+        "solve_time": float(sol.solve_time) if sol is not None else 0.0,
+        "stage_cost": float(sol.stage_cost) if sol is not None else math.nan,
+        "cost": float(sol.cost) if sol is not None else math.nan,
+        "solves": loop.solves,
+        "fallback_count": loop.fallback_count,
+        "invalid_odom_count": loop.invalid_odom_count,
+        "rejected_setpoints": rejected,
+        "stale": stale,
+        "odom_age": float(odom_age),
+        "target": tgt.target.tolist() if tgt is not None else [],
+        "goal": tgt.goal.tolist() if tgt is not None and tgt.goal is not None else [],
+        "target_mode": tgt.mode if tgt is not None else "none",
+        "last_problem": loop.problems.last,
+    }
