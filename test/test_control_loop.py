@@ -1,0 +1,79 @@
+"""core.control_loop.GuidanceLoop: hold, carrot to a far goal, retries, episodes, bad odometry."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core.control_loop import GuidanceLoop
+from quad_mpc_ros.core.dynamics import step as plant_step
+from quad_mpc_ros.core.episode import PAPER_START, hover_state, run_episode
+from quad_mpc_ros.core.guidance import SetpointTarget
+from quad_mpc_ros.core.mpc import MPC
+from quad_mpc_ros.core.params import QuadParams
+from quad_mpc_ros.core.weights import PAPER_LEARNED
+
+P = QuadParams()
+DT = 100_000_000
+ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _fly(loop: GuidanceLoop, x: np.ndarray, steps: int, t0: int = 0) -> list[np.ndarray]:
+    xs = [x]
+    for k in range(steps):
+        r = loop.step(xs[-1], ZERO3, ZERO3, t0 + k * DT)
+        xs.append(plant_step(xs[-1], r.u, P, P.dt, 4))
+    return xs
+
+
+def test_loop_with_explicit_target_equals_offline_episode():
+    src = SetpointTarget(20.0)
+    src.set_goal([0.0, 0.0, 0.0, 0.0])
+    loop = GuidanceLoop(MPC(P), src)
+    xs = np.array(_fly(loop, hover_state(PAPER_START), 150))
+    off = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r)
+    np.testing.assert_allclose(xs, off.states, atol=1e-12)
+    # a second episode (stamps restart at 0) repeats the first exactly
+    xs2 = np.array(_fly(loop, hover_state(PAPER_START), 150))
+    assert loop.episodes == 1
+    np.testing.assert_array_equal(xs2, xs)
+
+
+def test_hold_on_start_keeps_position_and_yaw():
+    loop = GuidanceLoop(MPC(P), SetpointTarget(20.0))
+    x0 = hover_state([3.0, -1.0, 2.0], 0.4)
+    x0[6:9] = [0.5, -0.3, 0.2]  # moving at start: it comes back to where it was first seen
+    xs = _fly(loop, x0, 120)
+    np.testing.assert_allclose(xs[-1][0:3], [3.0, -1.0, 2.0], atol=0.05)
+    assert xs[-1][5] == pytest.approx(0.4, abs=1e-3)
+
+
+def test_carrot_reaches_a_60_m_goal():
+    src = SetpointTarget(20.0)
+    src.set_goal([60.0, 0.0, 1.0, 0.0])
+    loop = GuidanceLoop(MPC(P), src)
+    xs = _fly(loop, hover_state([0.0, 0.0, 1.0]), 200)
+    dist = [float(np.linalg.norm(x[0:3] - [60.0, 0.0, 1.0])) for x in xs]
+    assert dist[-1] < 0.1
+    assert "carrot" not in loop.problems  # cleared once the goal is within reach
+    assert max(np.linalg.norm(x[0:3] - [0, 0, 1.0]) for x in xs) < 60.5  # no big overshoot
+
+
+def test_retry_bad_odometry_and_weight_change():
+    loop = GuidanceLoop(MPC(P), SetpointTarget(20.0))
+    x = hover_state([1.0, 1.0, 1.0])
+    x[6] = 0.3
+    a = loop.step(x, ZERO3, ZERO3, DT)
+    b = loop.step(x, ZERO3, ZERO3, DT)  # lockstep retry: same answer, no solve
+    assert b.kind == "repeated" and loop.solves == 1
+    np.testing.assert_array_equal(a.u, b.u)
+    bad = loop.step(x, (200.0, 0.0, 0.0), ZERO3, 2 * DT)
+    assert bad.kind == "invalid" and loop.invalid_odom_count == 1
+    np.testing.assert_allclose(bad.u, [P.hover_thrust, 0, 0, 0])
+    assert "odom_max_speed" in loop.problems.last
+    assert loop.step(x, ZERO3, ZERO3, 3 * DT).kind == "solved" and loop.problems.last == ""
+    with pytest.raises(ValueError):
+        loop.set_weights(np.zeros(12), np.ones(4))
+    np.testing.assert_array_equal(loop.mpc.q, PAPER_LEARNED.q)  # old weights kept
+    loop.set_weights(np.full(12, 2.0), np.ones(4))
+    c = loop.step(x, ZERO3, ZERO3, 3 * DT)  # same stamp and state, new weights: solved again
+    assert c.kind == "solved" and not np.allclose(c.u, a.u)

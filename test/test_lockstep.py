@@ -1,0 +1,65 @@
+"""core.lockstep: the plant's lockstep protocol, transition by transition."""
+from __future__ import annotations
+
+import pytest
+
+from quad_mpc_ros.core.errors import ValidationError
+from quad_mpc_ros.core.lockstep import Action, Lockstep, LockstepConfig, Phase
+
+DT = 100_000_000
+
+
+def _ls(**kw) -> Lockstep:
+    return Lockstep(LockstepConfig(dt_ns=DT, **kw))
+
+
+def test_offer_accept_step_and_pause_after_max_steps():
+    ls = _ls(max_steps=2)
+    assert ls.phase is Phase.STOPPED and not ls.offer(0.0, (1, 1))  # nothing before reset
+    ls.reset()
+    assert ls.offer(0.0, (1, 1)) and ls.phase is Phase.WAITING
+    assert not ls.accepts(DT) and ls.accepts(0)  # only the answer to step 0
+    ls.stepped()
+    assert ls.k == 1 and ls.stamp_ns == DT and ls.offer(0.1, (1, 1))
+    ls.stepped()
+    assert ls.offer(0.2, (1, 1)) and ls.phase is Phase.PAUSED  # step 2 shown, not run
+    assert not ls.accepts(2 * DT) and ls.tick(10.0, (1, 1)) is Action.NONE
+    ls.reset()
+    assert ls.k == 0 and ls.offer(11.0, (1, 1)) and ls.accepts(0)
+
+
+def test_held_until_enough_subscribers():
+    ls = _ls(min_subscribers=2)
+    ls.reset()
+    assert not ls.offer(0.0, (1, 1)) and ls.phase is Phase.HELD
+    assert ls.tick(0.1, (1, 1)) is Action.OFFER
+    assert not ls.offer(0.1, (1, 1))
+    assert ls.offer(0.2, (1, 2)) and ls.phase is Phase.WAITING
+
+
+def test_timer_graph_change_no_controller_retries_then_time_out():
+    ls = _ls(command_timeout=0.5, max_retries=2)
+    ls.reset()
+    ls.offer(0.0, (0, 1))
+    assert ls.tick(0.1, (0, 1)) is Action.NONE
+    assert ls.tick(0.6, (0, 1)) is Action.NO_CONTROLLER  # keeps offering, never times out
+    ls.offer(0.6, (0, 1))
+    assert ls.tick(0.7, (1, 1)) is Action.OFFER  # a controller appeared
+    ls.offer(0.7, (1, 1))
+    assert ls.tick(1.0, (1, 1)) is Action.NONE
+    assert ls.tick(1.3, (1, 1)) is Action.RETRY and ls.retries == 1
+    ls.offer(1.3, (1, 1))
+    assert ls.tick(1.9, (1, 1)) is Action.RETRY and ls.retries == 2
+    ls.offer(1.9, (1, 1))
+    assert ls.tick(2.5, (1, 1)) is Action.TIME_OUT and ls.timeouts == 1
+    ls.stepped()
+    assert ls.retries == 0 and ls.k == 1
+    ls.stop()
+    assert ls.tick(9.0, (1, 1)) is Action.NONE and not ls.accepts(DT)
+
+
+@pytest.mark.parametrize("kw", [{"dt_ns": 0}, {"command_timeout": 0.0}, {"max_retries": -1},
+                                {"max_steps": 1.5}, {"min_subscribers": True}])
+def test_config_rejects_bad_values(kw):
+    with pytest.raises(ValidationError):
+        LockstepConfig(**{"dt_ns": DT, **kw})
