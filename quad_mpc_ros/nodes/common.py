@@ -449,3 +449,33 @@ def vehicle_parameters(node, horizon: bool = False, limits: bool = True) -> Quad
         return base.with_overrides(over)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+# ---- managed nodes ------------------------------------------------------------------------
+def destroy_entities(node, entities: Sequence[Any]) -> None:
+    """Destroy publishers, subscriptions and timers created by a lifecycle ``configure``."""
+    from rclpy.publisher import Publisher
+    from rclpy.subscription import Subscription
+    from rclpy.timer import Timer
+
+    for e in entities:
+        if isinstance(e, Timer):
+            node.destroy_timer(e)
+        elif isinstance(e, Subscription):
+            node.destroy_subscription(e)
+        elif isinstance(e, Publisher):
+            node.destroy_publisher(e)
+
+
+def odometry_frame_mismatch(msg: Odometry, world_frame: str, body_frame: str) -> str | None:
+    """A WARN text when the odometry's frame ids are not ``world_frame`` -> ``body_frame``."""
+    got = (msg.header.frame_id, msg.child_frame_id)
+    if got == (world_frame, body_frame):
+        return None
+    return (f"odometry frames '{got[0]}' -> '{got[1]}' are not world_frame '{world_frame}' -> "
+            f"body_frame '{body_frame}' (set these parameters; no tf here): used as they are")
+
+
+def not_before(now: Time, last: Time | None) -> Time:
+    """``now`` unless ``last`` is later (a stamp for a status: never before the last data)."""
+    return last if last is not None and stamp_to_ns(last) > stamp_to_ns(now) else now

@@ -10,6 +10,7 @@ import math
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
@@ -115,3 +116,27 @@ def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: s
         "target_mode": tgt.mode if tgt is not None else "none",
         "last_problem": loop.problems.last,
     }
+
+
+def diagnostic_array(stamp, name: str, level: bytes, message: str, values: dict[str, Any],
+                     hardware_id: str) -> DiagnosticArray:
+    """One-status DiagnosticArray stamped ``stamp``."""
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status = [common.diagnostic_status(name, level, message, values, hardware_id)]
+    return arr
+
+
+def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str, active: bool,
+                         stale: bool, rejected: int) -> DiagnosticArray:
+    """The node's ``/diagnostics`` entry: STALE without odometry while active, WARN with the
+    last active problem, else OK ('active' / 'inactive')."""
+    problem = loop.problems.last if loop is not None else ""
+    level, message = ((DiagnosticStatus.STALE, "no odometry") if stale and active else
+                      (DiagnosticStatus.WARN, problem) if problem else
+                      (DiagnosticStatus.OK, "active" if active else "inactive"))
+    values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected, "last_problem": problem}
+    if loop is not None:
+        values.update(solves=loop.solves, fallback_count=loop.fallback_count,
+                      invalid_odom_count=loop.invalid_odom_count, episodes=loop.episodes)
+    return diagnostic_array(stamp, name, level, message, values, hardware_id)

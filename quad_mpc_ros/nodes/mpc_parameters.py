@@ -1,0 +1,102 @@
+"""Parameters of ``mpc_node`` (mpc_guidance): declaration, checks, and the guidance they build.
+
+Float parameters are statically typed and take integers (:func:`common.declare`). The read-only
+ones are read once at construction (:func:`declare`); the weights and the optional ``target``
+are read at each ``configure`` (:func:`build_loop`), since they can change in between.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.parameter import Parameter
+
+from ..core.control_loop import GuidanceLoop
+from ..core.guidance import OdometryLimits, SetpointTarget
+from ..core.mpc import MPC, MpcOptions
+from ..core.params import QuadParams
+from ..core.weights import PAPER_LEARNED, validate_weights
+from . import common
+
+SOLVERS = ("daqp", "osqp")
+DISCRETIZATIONS = ("euler", "zoh")
+_POSITIVE = {"max_setpoint_distance": (20.0, "carrot radius: the target is the goal clamped to this "
+                                              "distance from the vehicle (m)"),
+             "odom_timeout": (1.0, "wall s without odometry before the status is stale"),
+             "odom_max_position": (1e4, "odometry position bound (m)"),
+             "odom_max_speed": (100.0, "odometry speed bound (m/s)"),
+             "odom_max_rate": (100.0, "odometry body-rate bound (rad/s)")}
+OPTIONAL = ("path", "perturbation", "markers")
+
+
+@dataclass(frozen=True)
+class MpcNodeConfig:
+    """The read-only parameters of the MPC node (units as in the module docstring of mpc_node)."""
+
+    vehicle: QuadParams
+    solver: str
+    discretization: str
+    max_setpoint_distance: float
+    odom_timeout: float
+    odom_limits: OdometryLimits
+    publish: dict[str, bool]
+    world_frame: str
+    body_frame: str
+    hardware_id: str
+
+
+def declare(node) -> MpcNodeConfig:
+    """Declare every parameter of the node; the checked read-only ones. Raises ConfigError
+    (a ValueError naming the parameter) or a ParameterException."""
+    d = common.declare
+    d(node, "autostart", True, "configure and activate at start")
+    common.declare_floats(node, "target", Parameter.Type.DOUBLE_ARRAY, None,
+                          "explicit goal [x, y, z(, yaw)] (m, rad); unset: hold on start", read_only=False)
+    d(node, "q_weights", PAPER_LEARNED.q.tolist(), "Q_i diagonal (12)", read_only=False)
+    d(node, "r_weights", PAPER_LEARNED.r.tolist(), "R_i diagonal (4)", read_only=False)
+    vehicle = common.vehicle_parameters(node, horizon=True)
+    solver = common.as_choice(d(node, "solver", "daqp", "QP back-end"), "solver", SOLVERS)
+    disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization", DISCRETIZATIONS)
+    val = {k: common.as_float(d(node, k, v, doc), k, positive=True) for k, (v, doc) in _POSITIVE.items()}
+    publish = {k: bool(d(node, f"publish_{k}", True, f"publish mpc/{k} (only built while subscribed)"))
+               for k in OPTIONAL}
+    world = str(d(node, "world_frame", "world", "frame of odometry and setpoints (REP-105: odom, map)"))
+    body = str(d(node, "body_frame", "base_link", "frame of the vehicle and the wrench"))
+    hw = str(d(node, "hardware_id", "", "diagnostics hardware_id ('' = the namespace)"))
+    return MpcNodeConfig(
+        vehicle, solver, disc, val["max_setpoint_distance"], val["odom_timeout"],
+        OdometryLimits(val["odom_max_position"], val["odom_max_speed"], val["odom_max_rate"]),
+        publish, world, body, hw or node.get_namespace().strip("/") or node.get_name(),
+    )
+
+
+def weights(node) -> tuple[np.ndarray, np.ndarray]:
+    """The q_weights / r_weights parameters, validated; ConfigError naming them."""
+    q = common.as_float_list(node.get_parameter("q_weights").value, "q_weights")
+    r = common.as_float_list(node.get_parameter("r_weights").value, "r_weights")
+    try:
+        return validate_weights(q, r)
+    except ValueError as exc:
+        raise common.ConfigError(f"q_weights / r_weights: {exc}") from None
+
+
+def build_loop(node, cfg: MpcNodeConfig) -> GuidanceLoop:
+    """The MPC (QP set up) and its target source from the current parameters; ConfigError."""
+    q, r = weights(node)
+    try:
+        mpc = MPC(cfg.vehicle, q, r, options=MpcOptions(discretization=cfg.discretization, solver=cfg.solver))
+        mpc.prepare()  # QP set-up now, not in the first constrained control step
+    except (ValueError, ImportError, np.linalg.LinAlgError) as exc:
+        raise common.ConfigError(f"cannot set up the MPC: {exc}") from None
+    source = SetpointTarget(cfg.max_setpoint_distance)
+    target = node.get_parameter("target").value
+    if target is not None:
+        source.set_goal(common.as_float_list(target, "target", (3, 4)))
+    return GuidanceLoop(mpc, source, cfg.odom_limits)
+
+
+def describe(loop: GuidanceLoop, cfg: MpcNodeConfig) -> str:
+    """One log line about a configured loop."""
+    mpc, goal = loop.mpc, loop.source.goal
+    return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, q={mpc.q.tolist()}, "
+            f"r={mpc.r.tolist()}, goal {'none: hold on start' if goal is None else goal.tolist()}")
