@@ -133,3 +133,39 @@ class Lockstep:
             return Action.RETRY
         self.timeouts += 1
         return Action.TIME_OUT
+
+    def explain(self, action: Action, held_command: list[float]) -> str | None:
+        """Log text for a timer ``action`` (None for NONE and OFFER)."""
+        cfg = self.config
+        if action is Action.NO_CONTROLLER:
+            return "waiting for a controller publishing on cmd/wrench"
+        if action is Action.RETRY:
+            return (f"no command for step {self.k} within {cfg.command_timeout} s; re-publishing "
+                    f"(retry {self.retries}/{cfg.max_retries})")
+        if action is Action.TIME_OUT:
+            return (f"no command for step {self.k} after {cfg.max_retries} retries; holding the last "
+                    f"command {held_command} ({self.timeouts} time-outs so far)")
+        return None
+
+
+class CommandHold:
+    """Realtime mode: the latest valid command, or the safe ``fallback`` (hover thrust, zero
+    torques) once it is older than ``timeout`` wall s. Times are monotonic seconds."""
+
+    def __init__(self, fallback, timeout: float) -> None:
+        self.fallback = fallback
+        self.timeout = finite_float(timeout, "command_timeout", strictly_positive=True)
+        self.command = fallback
+        self.received = -float("inf")
+        self.stale = False
+
+    def update(self, u, now: float) -> None:
+        """A valid command arrived at ``now``."""
+        self.command, self.received = u, now
+
+    def current(self, now: float) -> tuple[object, bool]:
+        """(command to apply at ``now``, True when it just became stale)."""
+        stale = now - self.received > self.timeout
+        became = stale and not self.stale
+        self.stale = stale
+        return (self.fallback if stale else self.command), became

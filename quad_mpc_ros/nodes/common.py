@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
@@ -288,6 +288,15 @@ def diagnostic_status(
         hardware_id=hardware_id,
         values=key_values(values),
     )
+
+
+def diagnostic_array(stamp: Time, name: str, level: bytes | int, message: str, values: dict[str, Any],
+                     hardware_id: str = "") -> DiagnosticArray:
+    """A DiagnosticArray stamped ``stamp`` with one :func:`diagnostic_status`."""
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status = [diagnostic_status(name, level, message, values, hardware_id)]
+    return arr
 
 
 # ---- parameters ---------------------------------------------------------------------------

@@ -118,15 +118,6 @@ def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: s
     }
 
 
-def diagnostic_array(stamp, name: str, level: bytes, message: str, values: dict[str, Any],
-                     hardware_id: str) -> DiagnosticArray:
-    """One-status DiagnosticArray stamped ``stamp``."""
-    arr = DiagnosticArray()
-    arr.header.stamp = stamp
-    arr.status = [common.diagnostic_status(name, level, message, values, hardware_id)]
-    return arr
-
-
 def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str, active: bool,
                          stale: bool, rejected: int) -> DiagnosticArray:
     """The node's ``/diagnostics`` entry: STALE without odometry while active, WARN with the
@@ -139,4 +130,4 @@ def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str,
     if loop is not None:
         values.update(solves=loop.solves, fallback_count=loop.fallback_count,
                       invalid_odom_count=loop.invalid_odom_count, episodes=loop.episodes)
-    return diagnostic_array(stamp, name, level, message, values, hardware_id)
+    return common.diagnostic_array(stamp, name, level, message, values, hardware_id)

@@ -22,13 +22,12 @@ carrot), so a far goal is kept and reached. Protocol (core.control_loop): unusab
 the hover command; lockstep retries get the same answer; stamps going back start a new episode.
 Odometry frame ids other than ``world_frame`` / ``body_frame`` get one WARN.
 
-Parameters: live ``q_weights`` (12), ``r_weights`` (4) (one MPC build per valid change; rejected
-ones keep the old weights), ``target``; read-only ``vehicle.*``, ``limits.*``, ``dt``,
-``horizon``, ``solver`` (daqp|osqp), ``discretization`` (euler|zoh), ``max_setpoint_distance``
-(20 m), ``odom_timeout`` (1 s), ``odom_max_position`` (1e4 m), ``odom_max_speed`` (100 m/s),
-``odom_max_rate`` (100 rad/s), ``publish_path|perturbation|markers`` (true), ``world_frame``
-(world; REP-105 ``odom``/``map`` by parameter), ``body_frame`` (base_link), ``hardware_id`` ('':
-namespace), ``autostart`` (true). Float parameters take integers and keep their type.
+Parameters (declared in mpc_parameters, defaults in config/mpc.yaml): live ``q_weights`` (12),
+``r_weights`` (4) (one MPC build per valid change; rejected ones keep the old weights),
+``target``; read-only ``vehicle.*``, ``limits.*``, ``dt``, ``horizon``, ``solver``,
+``discretization``, ``max_setpoint_distance`` (20 m), ``odom_timeout``, ``odom_max_*``,
+``publish_path|perturbation|markers``, ``world_frame`` (world; REP-105 ``odom``/``map`` by
+parameter), ``body_frame``, ``hardware_id``, ``autostart``. Floats take integers, keep type.
 """
 from __future__ import annotations
 
@@ -205,7 +204,7 @@ class MpcNode(LifecycleNode):
             self.loop, stamp, None if result is None else result.solution, message,
             result if result is not None else self._last_result, self._stale,
             time.monotonic() - self._last_odom_time, self.rejected_setpoints)
-        self._status_pub.publish(mpc_messages.diagnostic_array(
+        self._status_pub.publish(common.diagnostic_array(
             stamp, f"{self.get_fully_qualified_name()}: mpc", level, message, values, self.cfg.hardware_id))
 
     def _now_stamp(self):
@@ -226,7 +225,6 @@ class MpcNode(LifecycleNode):
             self.loop, self._now_stamp(), f"{self.get_name()}: guidance", self.cfg.hardware_id, self._active,
             self._stale, self.rejected_setpoints))
 
-    # -- setpoints ------------------------------------------------------------------------
     def _on_setpoint(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
         try:

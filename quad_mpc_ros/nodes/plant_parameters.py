@@ -1,0 +1,73 @@
+"""Parameters of ``plant_node`` (quad_plant): declaration and checks (read once at start).
+
+``initial_position`` / ``initial_yaw`` stay live (used by ``reset``, see :func:`initial_pose`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.episode import PAPER_START
+from ..core.lockstep import LockstepConfig
+from ..core.params import QuadParams
+from . import common
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The read-only parameters of the plant node (units as in plant_node's docstring)."""
+
+    vehicle: QuadParams
+    mode: str
+    substeps: int
+    command_timeout: float
+    lockstep: LockstepConfig
+    publish_clock: bool
+    world_frame: str
+    body_frame: str
+    hardware_id: str
+
+
+def declare(node) -> PlantConfig:
+    """Declare every parameter of the plant; the checked read-only ones. Raises ConfigError
+    (a ValueError naming the parameter) or a ParameterException."""
+    d = common.declare
+    vehicle = common.vehicle_parameters(node, limits=False)
+    mode = common.as_choice(d(node, "mode", "lockstep", "lockstep | realtime"), "mode", MODES)
+    substeps = common.as_int(d(node, "substeps", 4, "RK4 sub-steps per dt"), "substeps", 1)
+    d(node, "initial_position", [float(v) for v in PAPER_START], "hover position at start and on reset (m)",
+      read_only=False)
+    d(node, "initial_yaw", 0.0, "heading at start and on reset (rad)", read_only=False)
+    initial_pose(node)  # checked now: bad values end the node at start
+    timeout = common.as_float(d(node, "command_timeout", 0.5, "wall-clock s to wait for a command"),
+                              "command_timeout", positive=True)
+    ints = {name: common.as_int(d(node, name, default, doc), name, 0) for name, default, doc in (
+        ("max_retries", 2, "lockstep: re-publish a step this often before holding"),
+        ("max_steps", 0, "lockstep: pause after this many steps (0 = never)"),
+        ("min_subscribers", 0, "lockstep: hold a step until odom has this many subscribers"))}
+    lockstep = LockstepConfig(dt_ns=common.seconds_to_ns(vehicle.dt), command_timeout=timeout, **ints)
+    clock = bool(d(node, "publish_clock", True, "lockstep: publish the relative clock topic"))
+    world = str(d(node, "world_frame", "world", "odometry frame_id (REP-105: odom, map)"))
+    body = str(d(node, "body_frame", "base_link", "odometry child_frame_id"))
+    hw = str(d(node, "hardware_id", "", "diagnostics hardware_id ('' = the namespace)"))
+    return PlantConfig(vehicle, mode, substeps, timeout, lockstep, clock, world, body,
+                       hw or node.get_namespace().strip("/") or node.get_name())
+
+
+def initial_pose(node, overrides: dict | None = None) -> tuple[np.ndarray, float]:
+    """(initial_position (3,) m, initial_yaw rad) from the parameters, or from ``overrides``
+    (name -> value, e.g. a parameter change being validated). Raises ConfigError."""
+    get = lambda n: (overrides or {}).get(n, node.get_parameter(n).value)  # noqa: E731
+    return (common.as_float_list(get("initial_position"), "initial_position", (3,)),
+            common.as_float(get("initial_yaw"), "initial_yaw"))
+
+
+def describe(cfg: PlantConfig, position: np.ndarray, yaw: float) -> str:
+    """One log line about the configured plant."""
+    ls = cfg.lockstep
+    return (f"{cfg.mode} plant: dt {cfg.vehicle.dt} s, {cfg.substeps} RK4 sub-steps, start {position.tolist()} "
+            f"yaw {yaw}, command timeout {cfg.command_timeout} s"
+            + (f", {ls.max_retries} retries, max_steps {ls.max_steps}" if cfg.mode == "lockstep" else ""))
