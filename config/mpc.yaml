@@ -3,19 +3,25 @@
 # quad_mpc_ros.core.params; add them here to override. q_weights / r_weights / target are live.
 /**/mpc_guidance:
   ros__parameters:
-    use_sim_time: true           # lockstep: time from the plant's /clock
+    use_sim_time: true           # lockstep: time from the plant's clock (bring-up remaps /clock per vehicle)
+    autostart: true              # configure and activate at start (false: wait for a lifecycle manager)
     # paper-learned weights (eq. 20); a learned_weights.yaml from tuning can be loaded after this
     q_weights: [2.0, 1.0, 1.0, 256.0, 256.0, 512.0, 4.0, 1.0, 16.0, 4.0, 8.0, 64.0]
     r_weights: [1.0, 4.0, 64.0, 4.0]
-    target: [0.0, 0.0, 0.0, 0.0] # x, y, z (m), yaw (rad); replaced by setpoint messages
+    # explicit goal x, y, z (m), yaw (rad): the paper scenario flies to the origin. The node's
+    # default is no target: it holds the position and yaw of the first odometry until a setpoint
+    # (or this parameter) gives a goal. Delete this line for a real vehicle.
+    target: [0.0, 0.0, 0.0, 0.0]
     solver: daqp                 # daqp (default) | osqp
     discretization: euler        # euler (paper eq. 7) | zoh
-    max_setpoint_distance: 20.0  # m from the vehicle; farther setpoints are clamped
+    max_setpoint_distance: 20.0  # m: carrot radius; a farther goal is approached, kept and reached
     odom_timeout: 1.0            # wall s without odometry before mpc/status goes stale
     odom_max_position: 10000.0   # m; odometry beyond these bounds gets the hover command
     odom_max_speed: 100.0        # m/s
     odom_max_rate: 100.0         # rad/s
-    publish_path: true
+    publish_path: true           # optional outputs: built only while someone subscribes
     publish_perturbation: true
-    world_frame: world
+    publish_markers: true
+    world_frame: world           # frame of odometry and setpoints; REP-105 names (odom, map) work
     body_frame: base_link
+    hardware_id: ""              # /diagnostics hardware_id; "" = the namespace (or node name)

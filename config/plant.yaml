@@ -11,8 +11,10 @@
     command_timeout: 0.5         # wall s to wait for a command (lockstep) / before hover (realtime)
     max_retries: 2               # lockstep: re-publish a step this often, then hold the last command
     max_steps: 0                 # lockstep: pause after this many steps until reset (0 = never)
-    autostart: true              # false: wait for the first reset call
+    autostart: true              # configure + activate at start; false: wait for a lifecycle
+                                 # manager or the first reset call
     min_subscribers: 0           # lockstep: hold each step until odom has this many subscribers
-    publish_clock: true
-    world_frame: world
+    publish_clock: true          # lockstep: rosgraph_msgs/Clock on the relative topic "clock"
+    world_frame: world           # REP-105 names (odom, map) work; set the MPC's world_frame alike
     body_frame: base_link
+    hardware_id: ""              # /diagnostics hardware_id; "" = the namespace (or node name)
