@@ -119,14 +119,16 @@ def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: s
 
 
 def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str, active: bool,
-                         stale: bool, rejected: int) -> DiagnosticArray:
+                         stale: bool, rejected: int, ignored: int = 0) -> DiagnosticArray:
     """The node's ``/diagnostics`` entry: STALE without odometry while active, WARN with the
-    last active problem, else OK ('active' / 'inactive')."""
+    last active problem, else OK ('active' / 'inactive'). ``ignored``: odometry messages
+    received while inactive (not answered)."""
     problem = loop.problems.last if loop is not None else ""
     level, message = ((DiagnosticStatus.STALE, "no odometry") if stale and active else
                       (DiagnosticStatus.WARN, problem) if problem else
                       (DiagnosticStatus.OK, "active" if active else "inactive"))
-    values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected, "last_problem": problem}
+    values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected, "ignored_odometry": ignored,
+                              "last_problem": problem}
     if loop is not None:
         values.update(solves=loop.solves, fallback_count=loop.fallback_count,
                       invalid_odom_count=loop.invalid_odom_count, episodes=loop.episodes)

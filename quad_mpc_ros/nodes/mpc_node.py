@@ -107,7 +107,7 @@ class MpcNode(LifecycleNode):
         self._entities = [self._cmd_pub, self._pert_pub, self._path_pub, self._marker_pub, self._status_pub,
                           self._diag_pub, *subs, *timers]
         self._path = mpc_messages.PathBuilder(self.world_frame, common.seconds_to_ns(self.params.dt))
-        self.rejected_setpoints, self._stale, self._frames_warned = 0, False, False
+        self.rejected_setpoints, self._ignored, self._stale, self._frames_warned = 0, 0, False, False
         self._last_odom_time, self._last_stamp, self._last_result = time.monotonic(), None, None
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -126,8 +126,7 @@ class MpcNode(LifecycleNode):
         self._entities, self.loop, self._active = [], None, False
         return TransitionCallbackReturn.SUCCESS
 
-    def on_shutdown(self, state) -> TransitionCallbackReturn:
-        return self.on_cleanup(state) if self.loop is not None else TransitionCallbackReturn.SUCCESS
+    on_shutdown = on_cleanup
 
     # -- parameters -----------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -154,6 +153,7 @@ class MpcNode(LifecycleNode):
     # -- odometry -> command --------------------------------------------------------------
     def _on_odom(self, msg: Odometry) -> None:
         if not self._active:
+            self._ignored += 1  # counted in /diagnostics: inactive, no command
             return
         self._last_odom_time, self._last_stamp = time.monotonic(), msg.header.stamp
         if self._stale:
@@ -223,7 +223,7 @@ class MpcNode(LifecycleNode):
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(mpc_messages.guidance_diagnostics(
             self.loop, self._now_stamp(), f"{self.get_name()}: guidance", self.cfg.hardware_id, self._active,
-            self._stale, self.rejected_setpoints))
+            self._stale, self.rejected_setpoints, self._ignored))
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
