@@ -212,6 +212,8 @@ def test_carrot_reaches_a_60_m_goal_in_lockstep_on_a_vehicle_clock(ros):
     np.testing.assert_allclose(states, np.array(xs), atol=1e-8)
     # the vehicle's time is its own clock topic; nothing publishes the global /clock
     assert clock.messages and node.count_publishers("/clock") == 0
+    readers = {i.node_name for i in node.get_subscriptions_info_by_topic("/uav3/clock")}
+    assert "mpc_guidance" in readers  # use_sim_time reads the remapped vehicle clock
     stamps = [common.stamp_to_ns(m.clock) for m in clock.messages]
     assert stamps == sorted(stamps)
 
