@@ -262,6 +262,10 @@ def test_status_goes_stale_when_odometry_stops(probe):
                    for m in c.messages)
 
     probe.status.wait(probe.env, stale, 10, "a stale status", outputs(probe.proc))
+    last_odom = max(probe.cmd.by_stamp)
+    for m in probe.status.messages:  # stamped with node time, never before the last odometry
+        if m.status[0].level == DiagnosticStatus.STALE:
+            assert common.stamp_to_ns(m.header.stamp) >= last_odom > 0
     assert "status stale" in probe.proc.output()
     assert probe.send_state(_state())[1]["stale"] == "false"
 
