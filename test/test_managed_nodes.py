@@ -277,3 +277,34 @@ def test_help_prints_usage_and_exits_0(ros, exe):
     assert res.returncode == 0, res.stdout + res.stderr
     assert res.stdout.startswith(f"usage: ros2 run quad_mpc_ros {exe}") and "Lifecycle" in res.stdout
     assert "[INFO]" not in res.stdout + res.stderr  # no node was started
+
+
+def test_rep105_world_frame_by_parameter(ros):
+    """world_frame:=odom: odometry in odom gets no frame WARN, setpoints in odom are followed."""
+    from geometry_msgs.msg import PoseStamped
+
+    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "world_frame": "odom", "odom_timeout": 60.0})
+    node = ros.node("driver")
+    odom = node.create_publisher(Odometry, "odom", common.CONTROL_QOS)
+    setpoint = node.create_publisher(PoseStamped, "setpoint", common.MONITOR_QOS)
+    status = Collector(node, DiagnosticArray, "mpc/status")
+    ros.spin_until(lambda: odom.get_subscription_count() > 0 and setpoint.get_subscription_count() > 0
+                   and status.connected(), 30, "mpc_node connected", outputs(mpc))
+    sp = PoseStamped()
+    sp.header.frame_id = "odom"
+    sp.pose.position.x, sp.pose.position.z = 2.0, 1.5
+    setpoint.publish(sp)
+    x = hover_state([0.0, 0.0, 1.0])
+    v: dict[str, str] = {}
+    for k in range(1, 200):  # setpoints travel on another topic: until the goal shows up
+        odom.publish(common.state_to_odometry(x, common.ns_to_stamp(k * DT_NS), "odom"))
+        try:  # best effort on the node's side: a lost message is simply followed by the next
+            status.wait(ros, lambda c: k * DT_NS in c.by_stamp, 1.0, "status")
+        except AssertionError:
+            continue
+        v = _values(status.by_stamp[k * DT_NS])
+        if v["target_mode"] == "goal":
+            break
+    assert v["target_mode"] == "goal" and v["last_problem"] == ""
+    np.testing.assert_allclose(_floats(v["goal"])[0:3], [2.0, 0.0, 1.5])
+    assert "odometry frames" not in mpc.output()

@@ -127,9 +127,15 @@ class MpcProbe:
         """Publish odometry with a new stamp; wait for its command and status."""
         ns = next(self._k) * DT_NS
         msg.header.stamp = common.ns_to_stamp(ns)
-        self.odom_pub.publish(msg)
-        self.env.spin_until(lambda: ns in self.cmd.by_stamp and ns in self.status.by_stamp, 20,
-                            "command and status", outputs(self.proc))
+        answered = lambda: ns in self.cmd.by_stamp and ns in self.status.by_stamp  # noqa: E731
+        for _ in range(10):  # the node subscribes best effort: re-send a lost message (a retry)
+            self.odom_pub.publish(msg)
+            try:
+                self.env.spin_until(answered, 2.0, "command and status")
+                break
+            except AssertionError:
+                continue
+        self.env.spin_until(answered, 1.0, "command and status", outputs(self.proc))
         st = self.status.by_stamp[ns].status[0]
         return self.cmd.by_stamp[ns], _status_values(self.status.by_stamp[ns]), st
 
