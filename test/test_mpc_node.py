@@ -52,7 +52,8 @@ def test_lockstep_closed_loop_equals_offline_episode(ros):
     plant = ros.start_node("plant_node", params={"autostart": False, "max_steps": 150,
                                                 "min_subscribers": 2}, ros_args=ns)
     mpc = ros.start_node("mpc_node", params={"use_sim_time": True, "q_weights": QP_Q.tolist(),
-                                             "r_weights": QP_R.tolist()}, ros_args=ns)
+                                             "r_weights": QP_R.tolist(), "target": [0.0, 0.0, 0.0, 0.0]},
+                         ros_args=ns)
     node = ros.node("probe")
     sent: dict[str, dict[int, int]] = {"odom": {}, "cmd": {}}
 
@@ -126,9 +127,15 @@ class MpcProbe:
         """Publish odometry with a new stamp; wait for its command and status."""
         ns = next(self._k) * DT_NS
         msg.header.stamp = common.ns_to_stamp(ns)
-        self.odom_pub.publish(msg)
-        self.env.spin_until(lambda: ns in self.cmd.by_stamp and ns in self.status.by_stamp, 20,
-                            "command and status", outputs(self.proc))
+        answered = lambda: ns in self.cmd.by_stamp and ns in self.status.by_stamp  # noqa: E731
+        for _ in range(10):  # the node subscribes best effort: re-send a lost message (a retry)
+            self.odom_pub.publish(msg)
+            try:
+                self.env.spin_until(answered, 2.0, "command and status")
+                break
+            except AssertionError:
+                continue
+        self.env.spin_until(answered, 1.0, "command and status", outputs(self.proc))
         st = self.status.by_stamp[ns].status[0]
         return self.cmd.by_stamp[ns], _status_values(self.status.by_stamp[ns]), st
 
@@ -211,7 +218,7 @@ def test_live_weight_change_and_rejection(probe):
         ({"q_weights": [1.0] * 11 + [-1.0]}, ">= 0"),
         ({"r_weights": [1.0, math.nan, 1.0, 1.0]}, "finite"),
         ({"q_weights": [0.0] * 12}, "all zero"),
-        ({"q_weights": "abc"}, "list of numbers"),
+        ({"q_weights": "abc"}, "Wrong parameter type"),  # statically typed: DOUBLE_ARRAY
         # valid numbers, but yaw and its rate unpenalised with free torques: no stabilising law
         ({"q_weights": [1.0] * 5 + [0.0] + [1.0] * 5 + [0.0]}, "stabilising"),
     ]
@@ -261,6 +268,10 @@ def test_status_goes_stale_when_odometry_stops(probe):
                    for m in c.messages)
 
     probe.status.wait(probe.env, stale, 10, "a stale status", outputs(probe.proc))
+    last_odom = max(probe.cmd.by_stamp)
+    for m in probe.status.messages:  # stamped with node time, never before the last odometry
+        if m.status[0].level == DiagnosticStatus.STALE:
+            assert common.stamp_to_ns(m.header.stamp) >= last_odom > 0
     assert "status stale" in probe.proc.output()
     assert probe.send_state(_state())[1]["stale"] == "false"
 
@@ -293,7 +304,8 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     probe.setpoint_pub.publish(_setpoint([100.0, 0.0, 1.0]))
     v = _until_status(probe, x, lambda v: _floats(v["target"])[0] > 5.0, "the clamped setpoint")
     np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
-    assert "clamped" in v["last_problem"]
+    assert "carrot" in v["last_problem"] and v["target_mode"] == "goal"
+    np.testing.assert_allclose(_floats(v["goal"]), [100.0, 0.0, 1.0, 0.0], atol=1e-9)  # goal kept
     # non-finite or foreign-frame setpoints are rejected; the target stays
     n0 = int(v["rejected_setpoints"])
     probe.setpoint_pub.publish(_setpoint([math.nan, 0.0, 1.0]))
@@ -303,6 +315,10 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     assert "frame 'map'" in v["last_problem"]
     np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
     assert "setpoint rejected" in probe.proc.output()
+    # last_problem clears when its condition clears: an accepted, near setpoint ends both
+    probe.setpoint_pub.publish(_setpoint([2.0, 0.0, 1.0]))
+    v = _until_status(probe, x, lambda v: _floats(v["target"])[0] == 2.0, "the new near setpoint")
+    assert v["last_problem"] == ""
 
 
 @pytest.mark.parametrize("name, value", [("q_weights", [1.0, 2.0]), ("horizon", 0)])

@@ -1,327 +1,248 @@
-"""``quad_plant`` node (executable ``plant_node``): the nonlinear quadcopter plant (core dynamics).
+"""``quad_plant`` (executable ``plant_node``): the nonlinear quadcopter plant as a managed node.
 
-Topics and services (all relative, so a namespace moves a whole vehicle):
+Topics (relative, so a namespace moves a vehicle; QoS overrides enabled, see
+config/qos_overrides.yaml): publishes ``odom`` (Odometry, REP-147, ``body_frame`` in
+``world_frame``; reliable keep-last 100: matches reliable readers such as a tuner or recorder,
+which must not lose a lockstep step, and best-effort ones such as the MPC), in lockstep ``clock``
+(rosgraph_msgs/Clock on the relative topic: ``/clock`` in the root namespace, ``/<ns>/clock`` in
+a namespace, whose nodes get ``-r /clock:=/<ns>/clock``) and ``/diagnostics`` (~1 Hz);
+subscribes ``cmd/wrench`` (body frame: ``force.z = U1``, ``torque = (l U2, l U3, U4)``;
+keep-last 10). Service ``reset`` (Trigger): hover at ``initial_position``/``initial_yaw``, hover
+command, step 0 and sim time 0.
 
-- publishes ``odom`` (nav_msgs/Odometry, REP-147: pose of ``body_frame`` in ``world_frame``,
-  ENU; twist in the body frame) and, in lockstep mode, ``/clock`` (rosgraph_msgs/Clock);
-- subscribes ``cmd/wrench`` (geometry_msgs/WrenchStamped, body frame: ``force.z = U1``,
-  ``torque.x = l U2``, ``torque.y = l U3``, ``torque.z = U4``; ``force.x/.y`` are not actuated);
-- offers ``reset`` (std_srvs/Trigger): state back to the hover at ``initial_position`` /
-  ``initial_yaw`` (read from the parameters at the call), held command back to hover thrust,
-  step counter k back to 0.
+Lifecycle: configure checks parameters; activate starts step 0; deactivate stops stepping.
+``autostart`` (true) configures and activates at start (invalid parameters: one error line,
+exit code 1). With ``autostart`` false the plant waits for a lifecycle manager or the first
+``reset``, which configures, activates and starts the first episode.
 
-Modes (parameter ``mode``):
+``lockstep`` (default; protocol in core.lockstep): step k is stamped k*dt; the plant publishes
+it, waits for the command with that stamp (others ignored), integrates (RK4, ``substeps``) and
+publishes k+1. Without a controller step k is re-offered; with one, a missing command is
+retried ``max_retries`` times, then the last valid command is held. ``max_steps`` > 0 pauses
+after that step; ``min_subscribers`` holds each step until ``odom`` has that many subscribers.
+``realtime``: a steady timer integrates the latest valid command (older than ``command_timeout``:
+hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected and counted.
 
-``lockstep`` (default): the plant is the time source. Step k has the stamp k*dt exactly (sim
-time starts at 0 and restarts at 0 on ``reset``, like a simulator's world reset). The plant
-publishes ``/clock`` = stamp_k and ``odom`` for step k, then waits for the ``cmd/wrench`` whose
-header stamp equals stamp_k, integrates the dynamics over dt with that command (zero-order hold,
-RK4 with ``substeps``), and publishes step k+1. Commands with any other stamp are ignored (late
-answers to an earlier step, or to the episode before a reset). Missing commands: while nobody
-publishes on ``cmd/wrench`` the plant does not advance (it re-publishes step k every
-``command_timeout`` s and whenever the graph changes, so start-up order does not matter). Once a
-controller exists, a command that does not come within ``command_timeout`` (wall-clock s) is
-logged and step k is re-published (retry) up to ``max_retries`` times; then the plant integrates
-with the last valid command held and moves on (DESIGN "Time"). ``max_steps`` > 0 pauses the plant
-after publishing step ``max_steps`` (until ``reset``), so an episode has exactly that many steps.
-
-``realtime``: a wall-clock (steady) timer at 1/dt integrates with the latest valid command and
-publishes ``odom`` stamped with the node's clock. A command older than ``command_timeout`` s is
-stale; the plant then applies the safe command hover thrust m*g with zero torques (documented
-choice: it holds altitude and attitude rates instead of dropping), and logs it (throttled).
-
-Bad commands: a wrench with a non-finite value is rejected (logged, throttled, counted) and the
-last valid command stays held. A state that becomes non-finite (a diverging controller) is still
-published as it is, with an error log; ``reset`` recovers.
-
-Parameters: ``mode`` (lockstep|realtime), ``dt`` (s, default T of the vehicle table),
-``substeps`` (4), ``initial_position`` (m, [x, y, z], paper start), ``initial_yaw`` (rad, 0),
-``command_timeout`` (wall s, 0.5), ``max_retries`` (2), ``max_steps`` (0 = unlimited),
-``autostart`` (true; false: publish nothing until the first ``reset``, which starts the first
-episode, e.g. once every other node is connected), ``min_subscribers`` (lockstep: hold each
-step until ``odom`` has at least this many matched subscribers, 0; e.g. a recorder that must
-not miss step 0 — a subscription seen in the graph may not be matched to this publisher yet),
-``publish_clock`` (true; lockstep only),
-``world_frame`` (world), ``body_frame`` (base_link), ``vehicle.*`` (QBall 2 table defaults
-from QuadParams). Only ``initial_position`` and ``initial_yaw`` can be changed at run time
-(they take effect on ``reset``); the rest are read-only. Invalid values at start-up: one error
-line and exit code 1.
+Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
+``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
+``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``,
+``world_frame`` (world), ``body_frame``, ``hardware_id``, ``vehicle.*``.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from .. import names
 from ..core.dynamics import step as plant_step
-from ..core.episode import PAPER_START, hover_state
-from . import common
-from .common import CONTROL_QOS
+from ..core.episode import hover_state
+from ..core.lockstep import Action, CommandHold, Lockstep, Phase
+from . import common, plant_parameters
+from .common import COMMAND_QOS, MONITOR_QOS, ODOM_PUB_QOS
 
-NODE_NAME = "quad_plant"
-MODES = ("lockstep", "realtime")
+NODE_NAME = names.PLANT_NODE
 
 
-class PlantNode(Node):
+class PlantNode(LifecycleNode):
     """Nonlinear plant simulator; see the module docstring for topics, modes and parameters."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.params = common.vehicle_parameters(self, limits=False)
-        d = common.declare
-        self.mode = common.as_choice(d(self, "mode", "lockstep", "lockstep | realtime"), "mode", MODES)
-        self.substeps = common.as_int(d(self, "substeps", 4, "RK4 sub-steps per dt"), "substeps", 1)
-        self._initial_position = common.as_float_list(
-            d(self, "initial_position", [float(v) for v in PAPER_START],
-              "hover position at start and on reset (m)", read_only=False),
-            "initial_position", (3,),
-        )
-        self._initial_yaw = common.as_float(
-            d(self, "initial_yaw", 0.0, "heading at start and on reset (rad)", read_only=False),
-            "initial_yaw",
-        )
-        self.command_timeout = common.as_float(
-            d(self, "command_timeout", 0.5, "wall-clock s to wait for a command"),
-            "command_timeout", positive=True,
-        )
-        self.max_retries = common.as_int(
-            d(self, "max_retries", 2, "lockstep: re-publish a step this often before holding"),
-            "max_retries", 0,
-        )
-        self.max_steps = common.as_int(
-            d(self, "max_steps", 0, "lockstep: pause after this many steps (0 = never)"),
-            "max_steps", 0,
-        )
-        self.autostart = bool(d(self, "autostart", True, "start stepping at once (else on reset)"))
-        self.min_subscribers = common.as_int(
-            d(self, "min_subscribers", 0, "lockstep: hold a step until odom has this many subscribers"),
-            "min_subscribers", minimum=0,
-        )
-        self._held = False  # lockstep: a step waits for min_subscribers
-        self.publish_clock = bool(d(self, "publish_clock", True, "lockstep: publish /clock"))
-        self.world_frame = str(d(self, "world_frame", "world", "odometry frame_id"))
-        self.body_frame = str(d(self, "body_frame", "base_link", "odometry child_frame_id"))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self._dt_ns = common.seconds_to_ns(self.params.dt)
-        self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
-        self._x = hover_state(self._initial_position, self._initial_yaw)
-        self._u = self._hover.copy()
-        self._k = 0
-        self._waiting = False
-        self._retries = 0
-        self._published_at = 0.0
-        self._graph = (-1, -1)
-        self._last_cmd_time = -math.inf
-        self._stale = False
-        self._started = True
-        self._diverged_logged = False
+        self._active, self._configured, self._declare_error, self.autostart = False, False, "", True
         self.rejected_commands = 0
-        self.timeouts = 0
+        try:
+            self.autostart = bool(common.declare(self, "autostart", True, "configure and activate at start"))
+            self.cfg = plant_parameters.declare(self)
+            self._initial_position, self._initial_yaw = plant_parameters.initial_pose(self)
+        except common.CONFIG_ERRORS as exc:  # reported by configure (and exit 1 with autostart)
+            self._declare_error = str(exc)
+            if self.autostart:
+                raise
+            return
+        self._create_entities()
+        if not self.autostart:
+            self.get_logger().info("autostart is false: waiting for activation or a reset call")
+        elif self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()
 
-        self._odom_pub = self.create_publisher(Odometry, "odom", CONTROL_QOS)
-        self._clock_pub = (
-            self.create_publisher(Clock, "/clock", 10)
-            if self.mode == "lockstep" and self.publish_clock else None
-        )
-        self._cmd_sub = self.create_subscription(WrenchStamped, "cmd/wrench", self._on_wrench, CONTROL_QOS)
-        self.create_service(Trigger, "reset", self._on_reset)
+    def _create_entities(self) -> None:
+        self.params, self.mode, self.command_timeout = self.cfg.vehicle, self.cfg.mode, self.cfg.command_timeout
+        self.lockstep = Lockstep(self.cfg.lockstep)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        self._restart_state()
+        o = common.qos_overrides()
+        pub = lambda t, n, q: self.create_publisher(t, n, q, qos_overriding_options=o)  # noqa: E731
+        self._odom_pub = pub(Odometry, names.ODOM, ODOM_PUB_QOS)
+        self._clock_pub = pub(Clock, names.CLOCK, 10) if self.mode == "lockstep" and self.cfg.publish_clock else None
+        self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
+        self._cmd_sub = self.create_subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS,
+                                                 qos_overriding_options=o)
+        self.create_service(Trigger, names.RESET, self._on_reset)
         steady = common.steady_clock()
         if self.mode == "lockstep":
-            period = min(0.05, self.command_timeout / 2.0)
-            self.create_timer(period, self._on_lockstep_timer, clock=steady)
+            self.create_timer(min(0.05, self.command_timeout / 2.0), self._on_lockstep_timer, clock=steady)
         else:
             self.create_timer(self.params.dt, self._on_realtime_tick, clock=steady)
-        self.get_logger().info(
-            f"{self.mode} plant: dt {self.params.dt} s, {self.substeps} RK4 sub-steps, start "
-            f"{self._initial_position.tolist()} yaw {self._initial_yaw}, command timeout "
-            f"{self.command_timeout} s"
-            + (f", {self.max_retries} retries, max_steps {self.max_steps}" if self.mode == "lockstep" else "")
-        )
-        if self.autostart:
-            self._publish_step()
-        else:
-            self._started = False
-            self.get_logger().info("autostart is false: waiting for a reset call to start")
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 
-    # -- parameters ---------------------------------------------------------------------
+    # -- lifecycle ------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        if self._declare_error:
+            self.get_logger().error(f"configure failed: invalid configuration: {self._declare_error}")
+            return TransitionCallbackReturn.FAILURE
+        self._configured = True
+        self.get_logger().info(plant_parameters.describe(self.cfg, self._initial_position, self._initial_yaw))
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self._active = True
+        self._start_episode()  # step 0 (lockstep), or the realtime timer integrates
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self._active = False
+        self.lockstep.stop()
+        self.get_logger().info(f"inactive: stepping stopped at step {self.lockstep.k}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:  # also shutdown: stop stepping
+        self._active = self._configured = False
+        self.lockstep.stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    on_shutdown = on_cleanup
+
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Validate run-time changes of initial_position / initial_yaw (used by ``reset``)."""
-        updates: dict[str, Any] = {}
+        new = {p.name: p.value for p in params if p.name in ("initial_position", "initial_yaw")}
         try:
-            for p in params:
-                if p.name == "initial_position":
-                    updates[p.name] = common.as_float_list(p.value, p.name, (3,))
-                elif p.name == "initial_yaw":
-                    updates[p.name] = common.as_float(p.value, p.name)
+            self._initial_position, self._initial_yaw = plant_parameters.initial_pose(self, new)
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        if "initial_position" in updates:
-            self._initial_position = updates["initial_position"]
-        if "initial_yaw" in updates:
-            self._initial_yaw = updates["initial_yaw"]
         return SetParametersResult(successful=True)
 
-    # -- stepping -----------------------------------------------------------------------
-    @property
-    def step_index(self) -> int:
-        """Current step k (its state is the latest odometry)."""
-        return self._k
+    # -- stepping -------------------------------------------------------------------------
+    def _restart_state(self) -> None:
+        self._x = hover_state(self._initial_position, self._initial_yaw)
+        self._u = self._hover.copy()
+        self._hold = CommandHold(self._hover, self.command_timeout)
+        self._diverged_logged, self._held_logged = False, -1
 
-    @property
-    def state(self) -> np.ndarray:
-        """Current state (12,) (copy)."""
-        return self._x.copy()
-
-    def _stamp(self):
+    def _start_episode(self) -> None:
+        self._restart_state()
+        self.lockstep.reset()
         if self.mode == "lockstep":
-            return common.ns_to_stamp(self._k * self._dt_ns)
-        return self.get_clock().now().to_msg()
+            self._offer()
+        else:
+            self._publish(self.get_clock().now().to_msg())
 
-    def _graph_state(self) -> tuple[int, int]:
+    def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
 
-    def _publish_step(self) -> None:
-        """Publish /clock (lockstep) and odom for the current step; start waiting (lockstep).
-
-        Lockstep with too few matched odom subscribers: the step is held, and the timer
-        publishes it once they are there.
-        """
-        if self.mode == "lockstep" and self._odom_pub.get_subscription_count() < self.min_subscribers:
-            if not self._held:
-                self.get_logger().info(
-                    f"holding step {self._k} until odom has {self.min_subscribers} subscribers")
-            self._held, self._waiting = True, False
-            return
-        self._held = False
-        stamp = self._stamp()
+    def _publish(self, stamp) -> None:
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=stamp))
-        self._odom_pub.publish(
-            common.state_to_odometry(self._x, stamp, self.world_frame, self.body_frame)
-        )
-        if self.mode == "lockstep":
-            self._waiting = True
-            self._published_at = time.monotonic()
-            self._graph = self._graph_state()
+        self._odom_pub.publish(common.state_to_odometry(self._x, stamp, self.cfg.world_frame, self.cfg.body_frame))
+
+    def _offer(self) -> None:
+        """Lockstep: publish step k, or hold it for subscribers (logged once per step)."""
+        ls = self.lockstep
+        if ls.offer(time.monotonic(), self._graph()):
+            self._publish(common.ns_to_stamp(ls.stamp_ns))
+            if ls.phase is Phase.PAUSED and ls.k > 0:
+                self.get_logger().info(f"reached max_steps = {ls.config.max_steps}; paused until reset")
+        elif ls.phase is Phase.HELD and self._held_logged != ls.k:
+            self._held_logged = ls.k
+            self.get_logger().info(f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
 
     def _integrate(self, u: np.ndarray) -> None:
-        self._x = plant_step(self._x, u, self.params, self.params.dt, self.substeps)
-        self._k += 1
+        self._x = plant_step(self._x, u, self.params, self.params.dt, self.cfg.substeps)
         if not np.all(np.isfinite(self._x)) and not self._diverged_logged:
-            self.get_logger().error(
-                f"state became non-finite at step {self._k} (diverging controller?); call reset"
-            )
+            self.get_logger().error("state became non-finite (diverging controller?); call reset")
             self._diverged_logged = True
 
-    def _advance(self) -> None:
-        """Lockstep: integrate step k with the held command, publish step k+1 (or pause)."""
-        self._waiting = False
-        self._retries = 0
+    def _advance(self) -> None:  # lockstep: integrate step k with the held command, offer k+1
         self._integrate(self._u)
-        self._publish_step()
-        if self.max_steps and self._k >= self.max_steps:
-            self._waiting = False
-            self.get_logger().info(f"reached max_steps = {self.max_steps}; paused until reset")
+        self.lockstep.stepped()
+        self._offer()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         u = common.wrench_to_u(msg, self.params.l)
         if not np.all(np.isfinite(u)):
             self.rejected_commands += 1
-            self.get_logger().warn(
-                f"rejected a non-finite wrench command ({self.rejected_commands} so far); "
-                "holding the last valid command", throttle_duration_sec=1.0,
-            )
+            self.get_logger().warn(f"rejected a non-finite wrench command ({self.rejected_commands} so far); "
+                                   "holding the last valid command", throttle_duration_sec=1.0)
             return
         if self.mode == "realtime":
+            self._hold.update(u, time.monotonic())
+        elif self.lockstep.accepts(common.stamp_to_ns(msg.header.stamp)):
             self._u = u
-            self._last_cmd_time = time.monotonic()
-            return
-        if not self._waiting or common.stamp_to_ns(msg.header.stamp) != self._k * self._dt_ns:
-            return  # an answer to an earlier step (or from before a reset): ignore
-        self._u = u
-        self._advance()
+            self._advance()
 
     def _on_lockstep_timer(self) -> None:
-        if self._held:
-            self._publish_step()
-            if self.max_steps and self._k >= self.max_steps:
-                self._waiting = False  # the step after the last: shown, not run (paused)
+        ls = self.lockstep
+        action = ls.tick(time.monotonic(), self._graph())
+        text = ls.explain(action, self._u.tolist())
+        if action is Action.NO_CONTROLLER:
+            self.get_logger().info(text, throttle_duration_sec=5.0)
+        elif action is Action.RETRY:  # one throttled call site per kind of message
+            self.get_logger().warn(text, throttle_duration_sec=1.0)
+        elif action is Action.TIME_OUT:
+            self.get_logger().warn(text, throttle_duration_sec=1.0)
+            self._advance()
             return
-        if not self._waiting:
-            return
-        graph = self._graph_state()
-        elapsed = time.monotonic() - self._published_at
-        if graph != self._graph:
-            self._publish_step()  # a controller or subscriber (dis)appeared: offer step k again
-            return
-        if elapsed < self.command_timeout:
-            return
-        if graph[0] == 0:
-            self.get_logger().info(
-                "waiting for a controller publishing on cmd/wrench", throttle_duration_sec=5.0
-            )
-            self._publish_step()
-            return
-        if self._retries < self.max_retries:
-            self._retries += 1
-            self.get_logger().warn(
-                f"no command for step {self._k} within {self.command_timeout} s; "
-                f"re-publishing (retry {self._retries}/{self.max_retries})",
-                throttle_duration_sec=1.0,
-            )
-            self._publish_step()
-            return
-        self.timeouts += 1
-        self.get_logger().warn(
-            f"no command for step {self._k} after {self.max_retries} retries; holding the last "
-            f"command {self._u.tolist()} ({self.timeouts} time-outs so far)",
-            throttle_duration_sec=1.0,
-        )
-        self._advance()
+        if action is not Action.NONE:
+            self._offer()
 
     def _on_realtime_tick(self) -> None:
-        if not self._started:
+        if not self._active:
             return
-        stale = time.monotonic() - self._last_cmd_time > self.command_timeout
-        if stale and not self._stale:
-            self.get_logger().warn(
-                f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques"
-            )
-        self._stale = stale
-        self._integrate(self._hover if stale else self._u)
-        self._publish_step()
+        u, became_stale = self._hold.current(time.monotonic())
+        if became_stale:
+            self.get_logger().warn(f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
+        self._integrate(u)
+        self._publish(self.get_clock().now().to_msg())
 
-    # -- reset ----------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        ls = self.lockstep
+        level = DiagnosticStatus.WARN if ls.timeouts or self.rejected_commands or self._hold.stale else DiagnosticStatus.OK
+        values = {"active": self._active, "mode": self.mode, "step": ls.k, "phase": ls.phase.value,
+                  "timeouts": ls.timeouts, "rejected_commands": self.rejected_commands}
+        stamp = common.ns_to_stamp(ls.stamp_ns) if self.mode == "lockstep" else self.get_clock().now().to_msg()
+        self._diag_pub.publish(common.diagnostic_array(
+            stamp, f"{self.get_name()}: simulator", level, "active" if self._active else "inactive", values,
+            self.cfg.hardware_id))
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._x = hover_state(self._initial_position, self._initial_yaw)
-        self._u = self._hover.copy()
-        self._k = 0
-        self._retries = 0
-        self._last_cmd_time = -math.inf
-        self._diverged_logged = False
-        self._started = True
-        self._publish_step()
-        response.success = True
-        response.message = (
+        if not self._active:  # the first reset brings a waiting plant up (autostart false)
+            if not self._configured and self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                response.success, response.message = False, f"cannot configure: {self._declare_error}"
+                return response
+            self.trigger_activate()  # starts the episode
+        else:
+            self._start_episode()
+        response.success, response.message = True, (
             f"reset: step 0, position {self._initial_position.tolist()}, yaw {self._initial_yaw}"
-            + (", sim time 0" if self.mode == "lockstep" else "")
-        )
+            + (", sim time 0" if self.mode == "lockstep" else ""))
         self.get_logger().info(response.message, throttle_duration_sec=5.0)
         return response
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the plant until SIGINT / SIGTERM; exit code 1 on invalid parameters."""
+    if common.print_help_if_requested(args, __doc__, "plant_node"):
+        return 0
     return common.run_node(PlantNode, NODE_NAME, args)
 
 
