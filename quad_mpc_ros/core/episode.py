@@ -21,6 +21,7 @@ import numpy as np
 from .dynamics import step as plant_step
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
+from .reference import Reference, sample_function
 from .tracking import episode_cost, position_error as _position_error
 
 #: Paper scenario (Section 5.1): hover at xi = [-5, -4.5, -6.5] m, target at the origin.
@@ -145,6 +146,8 @@ def run_episode(
     disturbance: Callable[[float], np.ndarray] | None = None,
     measure: Callable[[np.ndarray], np.ndarray] | None = None,
     mpc: MPC | None = None,
+    reference: Callable[[float, float, int], Reference] | None = None,
+    preview: bool = True,
 ) -> EpisodeResult:
     """Fly one receding-horizon episode on the nonlinear plant.
 
@@ -154,6 +157,13 @@ def run_episode(
     model); disturbance: t -> (3,) world-frame force on the plant (N); measure: x -> the state
     the controller sees (e.g. with sensor noise); mpc: an existing MPC to reuse (its weights are
     set to (q, r)). substeps: RK4 sub-steps of the plant per T.
+    reference: (start (s), dt (s), N) -> :class:`Reference` over the horizon (e.g.
+    ``TargetSpec.reference``, with feed-forward); preview: with a moving target (callable) and
+    no ``reference``, pass the MPC the target sampled at its N + 1 steps (True, default) or
+    only the current target held over the horizon (False, the behaviour before references).
+    A fixed target is always passed as a (4,) target (the paper's MPC, bit-identical).
+    Offset-free tracking: ``options=MpcOptions(offset_free=True)`` (or an MPC built so);
+    a reused MPC is reset first, so its estimator starts the episode afresh.
     """
     if int(steps) != steps or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
@@ -162,12 +172,18 @@ def run_episode(
         mpc = MPC(params, q, r, options=options)
     else:
         mpc.set_weights(q, r)
+        mpc.reset()  # new episode: warm start and disturbance estimate forgotten
     plant = params if plant_params is None else plant_params
     dt = mpc.dt
     x = hover_state(PAPER_START) if x0 is None else np.array(x0, dtype=float)
     if x.shape != (12,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0 must be a finite (12,) state, got {x0!r}")
     target_fn = _as_target_fn(target)
+    if not preview:
+        reference = None
+    if reference is None and preview and callable(target):
+        def reference(start: float, step: float, horizon: int) -> Reference:
+            return sample_function(target, start, step, horizon)
 
     n = mpc.horizon
     states = np.empty((steps + 1, 12))
@@ -187,7 +203,8 @@ def run_episode(
     for k in range(steps):
         tgt = targets[k]
         seen = x if measure is None else np.asarray(measure(x), dtype=float)
-        sol = mpc.solve(seen, tgt)
+        plan_for = tgt if reference is None else reference(k * dt, dt, n)
+        sol = mpc.solve(seen, plan_for)
         inputs[k] = sol.u
         perts[k] = sol.g
         stage[k], plan[k] = sol.stage_cost, sol.cost

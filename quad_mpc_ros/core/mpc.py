@@ -22,15 +22,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 
+from .errors import ValidationError
+from .estimator import DisturbanceEstimator, EstimatorOptions, disturbance_matrix
 from .linearize import METHODS, hover_model
 from .lqr import DARE_EPSILON, stabilizing_gain
 from .params import QuadParams
 from .qp import BACKENDS, QpSettings, make_backend
+from .reference import Reference
+from .steady_state import FeedForward, reference_states, steady_state_target
 from .weights import PAPER_LEARNED, validate_weights
 
 #: Indices of the bounded state entries in dX: phi, theta, psi (angles), and their rates.
@@ -62,6 +66,200 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Prediction:
+    """Condensed predictions over the horizon N under the law dU_k = -Kcl dX_k + g_k (eqs. 9-11).
+
+    phi_pow: (N+1, 12, 12) Phi^0..Phi^N, Phi = A - B Kcl; sx (12N, 12), sg (12N, 4N):
+    dX_{1..N} = sx dX0 + sg G; ux (4N, 12), ug (4N, 4N): dU_{0..N-1} = ux dX0 + ug G; k: Kcl.
+    """
+
+    phi_pow: np.ndarray
+    sx: np.ndarray
+    sg: np.ndarray
+    ux: np.ndarray
+    ug: np.ndarray
+    k: np.ndarray
+
+
+def prediction_matrices(phi: np.ndarray, b: np.ndarray, k: np.ndarray, n: int) -> Prediction:  # eqs. 9, 11
+    """dX_k = Phi^k dX0 + sum_{j<k} Phi^{k-1-j} B g_j (k = 1..N), dU_k = -Kcl dX_k + g_k.
+
+    phi: (12, 12) closed-loop matrix; b: (12, 4); k: (4, 12) Kcl; n: N. Every block of the
+    prediction matrices is one of N small products (the powers of Phi, computed once), so they
+    are filled blockwise (block Toeplitz, lower triangular) rather than by dense products of the
+    stacked maps.
+    """
+    nx, nu = b.shape
+    phi_pow = np.empty((n + 1, nx, nx))  # Phi^0 .. Phi^N
+    phi_pow[0] = np.eye(nx)
+    for i in range(n):
+        phi_pow[i + 1] = phi @ phi_pow[i]
+    phi_b = (phi_pow[:n] @ b).reshape(n * nx, nu)  # Phi^i B stacked, i = 0..N-1
+    sx = phi_pow[1:].reshape(n * nx, nx).copy()
+    sg = np.zeros((nx * n, nu * n))
+    for j in range(n):  # column block j: Phi^{i-j} B in rows i >= j (state index i+1)
+        sg[j * nx:, j * nu:(j + 1) * nu] = phi_b[:(n - j) * nx]
+    # dU_0 = -K dX0 + g_0; dU_k = -K dX_k + g_k
+    ux = -(k @ phi_pow[:n]).reshape(n * nu, nx)
+    k_phi_b = (k @ phi_b.reshape(n, nx, nu)[: n - 1]).reshape((n - 1) * nu, nu)
+    ug = np.eye(nu * n)
+    for j in range(n - 1):  # rows i > j: -K Phi^{i-1-j} B
+        ug[(j + 1) * nu:, j * nu:(j + 1) * nu] = -k_phi_b[:(n - 1 - j) * nu]
+    return Prediction(phi_pow, sx, sg, ux, ug, k)
+
+
+@dataclass(frozen=True)
+class CondensedCost:
+    """eq. 8 as a quadratic in G: J = 1/2 G' h G + (f dX0)' G + dX0' w dX0.
+
+    h: (4N, 4N) Hessian; f: (4N, 12); w: (12, 12); qsg = Qbar sg (12N, 4N) and rug = Rbar ug
+    (4N, 4N) are kept for the reference / disturbance terms; chol: Cholesky factor of h.
+    """
+
+    h: np.ndarray
+    f: np.ndarray
+    w: np.ndarray
+    qsg: np.ndarray
+    rug: np.ndarray
+    chol: np.ndarray
+
+
+def condensed_cost(pred: Prediction, q: np.ndarray, r: np.ndarray, p: np.ndarray,
+                   n: int) -> CondensedCost:  # eq. 8
+    """Hessian and linear-term maps of eq. 8 including the terminal weight P (12, 12).
+
+    Qbar = blockdiag(Q, ..., Q, Q + P), Rbar = blockdiag(R, ..., R) are applied as row scalings
+    (plus P on the last block) instead of dense 12N x 12N products. Raises ValueError when H is
+    not positive definite.
+    """
+    nx = pred.sx.shape[1]
+    sx, sg, ux, ug = pred.sx, pred.sg, pred.ux, pred.ug
+    q_rows, r_rows = np.tile(q, n)[:, None], np.tile(r, n)[:, None]
+    qsg, qsx = q_rows * sg, q_rows * sx  # Qbar Sg, Qbar Sx
+    qsg[-nx:] += p @ sg[-nx:]
+    qsx[-nx:] += p @ sx[-nx:]
+    rug, rux = r_rows * ug, r_rows * ux  # Rbar Ug, Rbar Ux
+    h = 2.0 * (_dot(sg.T, qsg) + _dot(ug.T, rug))
+    h = 0.5 * (h + h.T)
+    f = 2.0 * (_dot(sg.T, qsx) + _dot(ug.T, rux))
+    w = sx.T @ qsx + ux.T @ rux
+    try:
+        chol = np.linalg.cholesky(h)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            "weights make the QP Hessian singular (not positive definite): some input "
+            "direction costs nothing over the horizon; raise the zero weights"
+        ) from None
+    return CondensedCost(h, f, w, qsg, rug, chol)
+
+
+def _cho_solve(chol: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """H^-1 rhs for H = L L' by two triangular solves (measured faster than scipy's cho_solve
+    / potrs with a threaded OpenBLAS on a busy machine)."""
+    return scipy.linalg.solve_triangular(
+        chol.T, scipy.linalg.solve_triangular(chol, rhs, lower=True), lower=False
+    )
+
+
+def unconstrained_map(h: np.ndarray, f: np.ndarray, chol: np.ndarray | None = None) -> np.ndarray:
+    """M (4N, 12): the unconstrained optimum of eq. 8 is G* = -H^-1 F dX0 = M dX0."""
+    if chol is None:
+        chol = np.linalg.cholesky(h)
+    return -_cho_solve(chol, f)
+
+
+@dataclass(frozen=True)
+class BoundedRows:
+    """Rows of the eq. 12 constraints in G.
+
+    cu (N, 4N), cux (N, 12): U1 - Ue1 at k = 0..N-1 = cu G + cux dX0. cs (B, 4N), csx (B, 12):
+    the bounded states (angles, rates) that G can influence; sel (B,): their rows in dX_{1..N};
+    bound (B,): their bounds; quantity (B,): index into BOUNDED_IDX of each row.
+    """
+
+    cu: np.ndarray
+    cux: np.ndarray
+    cs: np.ndarray
+    csx: np.ndarray
+    sel: np.ndarray
+    bound: np.ndarray
+    quantity: np.ndarray
+
+
+def bounded_rows(pred: Prediction, lim, n: int) -> BoundedRows:  # eq. 12
+    """U1 and bounded-state rows of the predictions for limits ``lim`` (params.Limits).
+
+    A predicted quantity the perturbations cannot influence (the angles at k = 1 depend only on
+    the current state, since B drives the rates) cannot be constrained: such rows are dropped
+    instead of making the QP infeasible whenever the current rates are high.
+    """
+    nx, nu = pred.sx.shape[1], pred.ux.shape[0] // n
+    sg, sx = pred.sg, pred.sx
+    rows = np.array([i * nx + j for i in range(n) for j in BOUNDED_IDX])
+    sel = rows[np.any(sg[rows] != 0.0, axis=1)]
+    is_angle = np.isin(sel % nx, ANGLE_IDX)
+    bound = np.where(is_angle, lim.angle_max, lim.rate_max)
+    cu = np.ascontiguousarray(pred.ug[0::nu, :])
+    cux = np.ascontiguousarray(pred.ux[0::nu, :])
+    return BoundedRows(cu, cux, sg[sel, :], sx[sel, :], sel, bound,
+                       np.array([BOUNDED_IDX.index(i % nx) for i in sel]))
+
+
+def closed_form_maps(pred: Prediction, cost: CondensedCost, rows: BoundedRows,
+                     m_unc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cf_check, cf_plan, cf_cost): with G = M dX0 every quantity of a step is linear in dX0,
+    so the maps are composed once and a closed-form step costs two small products.
+
+    cf_check (4N + N + B, 12): [G; U1 - Ue1; bounded states]; cf_plan (4N + 12N, 12):
+    [dU_{0..N-1}; dX_{1..N}]; cf_cost (12, 12): J(M dX0) = dX0' C dX0 (symmetrised).
+    """
+    cf_check = np.vstack([m_unc, rows.cu @ m_unc + rows.cux, _dot(rows.cs, m_unc) + rows.csx])
+    cf_plan = np.vstack([pred.ux + _dot(pred.ug, m_unc), pred.sx + _dot(pred.sg, m_unc)])
+    cf_cost = 0.5 * (m_unc.T @ _dot(cost.h, m_unc)) + cost.f.T @ m_unc + cost.w
+    return cf_check, cf_plan, 0.5 * (cf_cost + cf_cost.T)
+
+
+@dataclass(frozen=True)
+class OffsetMaps:
+    """How an affine term C = [c_0 .. c_{N-1}] (12N,) in the error dynamics
+    e_{k+1} = Phi e_k + B g_k + c_k enters a step (reference and disturbance, SPEC 11).
+
+    sc (12N, 12N): e_{1..N} += sc C (block (i, j) = Phi^{i-j}, i >= j); uc (4N, 12N):
+    v_{0..N-1} += uc C; fc (4N, 12N): linear term q += fc C; mc (4N, 12N): unconstrained
+    optimum G* += mc C; cuc (N, 12N), csc (B, 12N): U1 and bounded-state rows; check_c, plan_c:
+    the closed-form maps of C (as cf_check and cf_plan of dX0).
+    """
+
+    sc: np.ndarray
+    uc: np.ndarray
+    fc: np.ndarray
+    mc: np.ndarray
+    cuc: np.ndarray
+    csc: np.ndarray
+    check_c: np.ndarray
+    plan_c: np.ndarray
+
+
+def offset_maps(pred: Prediction, cost: CondensedCost, rows: BoundedRows, n: int) -> OffsetMaps:
+    """The :class:`OffsetMaps` of one weight set, from the same powers of Phi (eqs. 8, 9, 11)."""
+    nx = pred.sx.shape[1]
+    nu = pred.ux.shape[0] // n
+    sc = np.zeros((nx * n, nx * n))
+    stacked = pred.phi_pow[:n].reshape(n * nx, nx)  # Phi^0 .. Phi^{N-1}
+    for j in range(n):
+        sc[j * nx:, j * nx:(j + 1) * nx] = stacked[:(n - j) * nx]
+    uc = np.zeros((nu * n, nx * n))
+    uc[nu:] = -(pred.k @ sc[:-nx].reshape(n - 1, nx, nx * n)).reshape((n - 1) * nu, nx * n)
+    fc = 2.0 * (_dot(cost.qsg.T, sc) + _dot(cost.rug.T, uc))
+    mc = -_cho_solve(cost.chol, fc)
+    cuc = uc[0::nu, :]
+    csc = sc[rows.sel, :]
+    check_c = np.vstack([mc, rows.cu @ mc + cuc, _dot(rows.cs, mc) + csc])
+    plan_c = np.vstack([uc + _dot(pred.ug, mc), sc + _dot(pred.sg, mc)])
+    return OffsetMaps(sc, uc, fc, mc, cuc, csc, check_c, plan_c)
+
+
+@dataclass(frozen=True)
 class MpcOptions:
     """Solver and formulation options.
 
@@ -71,6 +269,11 @@ class MpcOptions:
     soft_penalty_linear / soft_penalty_quadratic: exact-penalty weights on state-bound slacks.
     dare_epsilon: regularisation of R_i in the DARE only (SPEC 5).
     fast_path: use the closed-form optimum when no bound is active (exact, see module doc).
+    offset_free: estimate a world-frame disturbance force with a Kalman filter
+        (:mod:`~quad_mpc_ros.core.estimator`), regulate to the steady-state target that cancels
+        it and predict with it held over the horizon (SPEC 11). False (default) is the paper's
+        method, bit-identical to before.
+    estimator: noise model and bounds of that filter (used only when offset_free).
     """
 
     discretization: str = "euler"
@@ -80,6 +283,8 @@ class MpcOptions:
     soft_penalty_quadratic: float = 1e2
     dare_epsilon: float = DARE_EPSILON
     fast_path: bool = True
+    offset_free: bool = False
+    estimator: EstimatorOptions = EstimatorOptions()
 
     def __post_init__(self) -> None:
         if self.solver not in BACKENDS:
@@ -104,6 +309,7 @@ class MpcSolution:
     solve_time: wall time of the step (s).
     stage_cost: dX0' Q dX0 + dU0' R dU0 for the applied input.
     cost: the plan's cost J (eq. 8) including the terminal term.
+    disturbance: (3,) world-frame force (N) the plan was made with (zeros in paper mode).
     """
 
     u: np.ndarray
@@ -116,6 +322,7 @@ class MpcSolution:
     solve_time: float
     stage_cost: float
     cost: float
+    disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def fallback(self) -> bool:
@@ -146,8 +353,28 @@ class _Problem:
     cf_check: np.ndarray  # (4N + N + 6N, 12) [M; U1 rows; bounded-state rows] at G = M dX0
     cf_plan: np.ndarray  # (4N + 12N, 12) [dU_{0..N-1}; dX_{1..N}] at G = M dX0
     cf_cost: np.ndarray  # (12, 12) plan cost J at G = M dX0: J = dX0' C dX0
+    a: np.ndarray | None = None  # (12, 12) hover model A
+    b: np.ndarray | None = None  # (12, 4) hover model B
+    pred: Prediction | None = None
+    cost_parts: CondensedCost | None = None
+    rows: BoundedRows | None = None
+    offsets: OffsetMaps | None = None  # reference / disturbance maps (set up lazily)
     hard: object | None = None  # QP back-end, hard state bounds (set up lazily)
     soft: object | None = None  # QP back-end with slacks (set up lazily, rarely needed)
+
+
+@dataclass(frozen=True)
+class _Shift:
+    """One step's reference (SPEC 11): r_states (N+1, 12) X_ref,0..N; r_inputs (N, 4)
+    dU_ref,0..N-1; e0 (12,) initial error; c (12N,) affine term or None (fixed target);
+    u1_ref (N,) U1 offsets; s_ref (B,) bounded-state offsets (absolute angles; 0 for yaw)."""
+
+    r_states: np.ndarray
+    r_inputs: np.ndarray
+    e0: np.ndarray
+    c: np.ndarray | None
+    u1_ref: np.ndarray
+    s_ref: np.ndarray
 
 
 class MPC:
@@ -179,6 +406,13 @@ class MPC:
         self._yaw = 0.0
         self._prob = self._build(self.q, self.r, self._yaw)
         self._prev_g: np.ndarray | None = None
+        self._e = disturbance_matrix(params, self.dt, options.discretization)
+        self._ff: FeedForward | None = None
+        self.estimator: DisturbanceEstimator | None = None
+        if options.offset_free:
+            self.estimator = DisturbanceEstimator(params, self.dt, options.discretization,
+                                                  self._yaw, options.estimator)
+        self._last_u: np.ndarray | None = None
 
     # ------------------------------------------------------------------ set-up
     def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
@@ -218,6 +452,14 @@ class MPC:
         self._prev_g = None
         self._prob.hard = None
         self._prob.soft = None
+        self._last_u = None
+        if self.estimator is not None:
+            self.estimator.reset()
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """(3,) current disturbance estimate d̂ (N, world frame); zeros in paper mode."""
+        return np.zeros(3) if self.estimator is None else self.estimator.disturbance
 
     @property
     def gain(self) -> np.ndarray:
@@ -231,74 +473,20 @@ class MPC:
 
     def _build(self, q: np.ndarray, r: np.ndarray, yaw: float) -> _Problem:
         """Condensed QP matrices for weights (q, r) linearised at heading ``yaw`` (rad)."""
-        n, nx, nu = self.horizon, 12, 4
+        n = self.horizon
         a, b = hover_model(self.params, self.dt, self.options.discretization, yaw)
         k, p = stabilizing_gain(a, b, q, r, self.options.dare_epsilon)
-        phi = a - b @ k  # closed-loop matrix
-        # eq. 9 / 11 expanded: dX_k = Phi^k dX0 + sum_{j<k} Phi^{k-1-j} B g_j. Every block of
-        # the prediction matrices is one of N small products, so they are filled blockwise
-        # (block Toeplitz, lower triangular) rather than by dense products of the stacked maps.
-        phi_pow = np.empty((n + 1, nx, nx))  # Phi^0 .. Phi^N
-        phi_pow[0] = np.eye(nx)
-        for i in range(n):
-            phi_pow[i + 1] = phi @ phi_pow[i]
-        phi_b = (phi_pow[:n] @ b).reshape(n * nx, nu)  # Phi^i B stacked, i = 0..N-1
-        sx = phi_pow[1:].reshape(n * nx, nx).copy()
-        sg = np.zeros((nx * n, nu * n))
-        for j in range(n):  # column block j: Phi^{i-j} B in rows i >= j (state index i+1)
-            sg[j * nx:, j * nu:(j + 1) * nu] = phi_b[:(n - j) * nx]
-        # dU_0 = -K dX0 + g_0; dU_k = -K dX_k + g_k
-        ux = -(k @ phi_pow[:n]).reshape(n * nu, nx)
-        k_phi_b = (k @ phi_b.reshape(n, nx, nu)[: n - 1]).reshape((n - 1) * nu, nu)
-        ug = np.eye(nu * n)
-        for j in range(n - 1):  # rows i > j: -K Phi^{i-1-j} B
-            ug[(j + 1) * nu:, j * nu:(j + 1) * nu] = -k_phi_b[:(n - 1 - j) * nu]
-        # eq. 8 incl. terminal: Qbar = blockdiag(Q, ..., Q, Q + P), Rbar = blockdiag(R, ..., R),
-        # applied as row scalings (plus P on the last block) instead of dense 12N x 12N products.
-        q_rows, r_rows = np.tile(q, n)[:, None], np.tile(r, n)[:, None]
-        qsg, qsx = q_rows * sg, q_rows * sx  # Qbar Sg, Qbar Sx
-        qsg[-nx:] += p @ sg[-nx:]
-        qsx[-nx:] += p @ sx[-nx:]
-        rug, rux = r_rows * ug, r_rows * ux  # Rbar Ug, Rbar Ux
-        h = 2.0 * (_dot(sg.T, qsg) + _dot(ug.T, rug))
-        h = 0.5 * (h + h.T)
-        f = 2.0 * (_dot(sg.T, qsx) + _dot(ug.T, rux))
-        w = sx.T @ qsx + ux.T @ rux
-        # G* = -H^-1 F dX0 by Cholesky, H = L L', and two triangular solves (measured faster
-        # than scipy's cho_solve / potrs with a threaded OpenBLAS on a busy machine)
-        try:
-            chol = np.linalg.cholesky(h)
-        except np.linalg.LinAlgError:
-            raise ValueError(
-                "weights make the QP Hessian singular (not positive definite): some input "
-                "direction costs nothing over the horizon; raise the zero weights"
-            ) from None
-        m_unc = -scipy.linalg.solve_triangular(
-            chol.T, scipy.linalg.solve_triangular(chol, f, lower=True), lower=False
-        )
-        lim = self.params.limits
-        rows = np.array([i * nx + j for i in range(n) for j in BOUNDED_IDX])
-        # A predicted quantity the perturbations cannot influence (the angles at k = 1 depend
-        # only on the current state, since B drives the rates) cannot be constrained: such rows
-        # are dropped instead of making the QP infeasible whenever the current rates are high.
-        sel = rows[np.any(sg[rows] != 0.0, axis=1)]
-        is_angle = np.isin(sel % nx, ANGLE_IDX)
-        bound = np.where(is_angle, lim.angle_max, lim.rate_max)
-        cu = np.ascontiguousarray(ug[0::nu, :])
-        cux = np.ascontiguousarray(ux[0::nu, :])
-        cs, csx = sg[sel, :], sx[sel, :]
-        # Closed form (fast path): with G = M dX0 every quantity of the step is linear in dX0,
-        # so the maps are composed once here and a step costs two small products.
-        cf_check = np.vstack([m_unc, cu @ m_unc + cux, _dot(cs, m_unc) + csx])
-        cf_plan = np.vstack([ux + _dot(ug, m_unc), sx + _dot(sg, m_unc)])
-        cf_cost = 0.5 * (m_unc.T @ _dot(h, m_unc)) + f.T @ m_unc + w  # J(M dX0) = dX0' C dX0
-        prob = _Problem(
-            k=k, p=p, sx=sx, sg=sg, ux=ux, ug=ug, h=h, f=f, w=w, m_unc=m_unc,
-            cu=cu, cux=cux, cs=cs, csx=csx, bound=bound,
-            quantity=np.array([BOUNDED_IDX.index(i % nx) for i in sel]),
-            cf_check=cf_check, cf_plan=cf_plan, cf_cost=0.5 * (cf_cost + cf_cost.T),
-        )
-        return prob  # QP back-ends are set up lazily: most steps need only the closed form
+        pred = prediction_matrices(a - b @ k, b, k, n)  # eqs. 9, 11
+        cost = condensed_cost(pred, q, r, p, n)  # eq. 8
+        m_unc = unconstrained_map(cost.h, cost.f, cost.chol)
+        rows = bounded_rows(pred, self.params.limits, n)  # eq. 12
+        cf = closed_form_maps(pred, cost, rows, m_unc)
+        return _Problem(
+            k=k, p=p, sx=pred.sx, sg=pred.sg, ux=pred.ux, ug=pred.ug, h=cost.h, f=cost.f,
+            w=cost.w, m_unc=m_unc, cu=rows.cu, cux=rows.cux, cs=rows.cs, csx=rows.csx,
+            bound=rows.bound, quantity=rows.quantity, cf_check=cf[0], cf_plan=cf[1],
+            cf_cost=cf[2], a=a, b=b, pred=pred, cost_parts=cost, rows=rows,
+        )  # QP back-ends are set up lazily: most steps need only the closed form
 
     def _soft_matrices(self, prob: _Problem) -> tuple[np.ndarray, np.ndarray]:
         """(H, A) of the soft QP over z = [G (4N), s (6)]: one slack per bounded quantity."""
@@ -315,12 +503,21 @@ class MPC:
         )
         return h, a
 
-    def _bounds(self, prob: _Problem, dx0: np.ndarray, soft: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Constraint bounds (lo, hi) of the hard or soft QP rows for initial error dX0 (12,)."""
+    def _bounds(self, prob: _Problem, dx0: np.ndarray, soft: bool,
+                offsets: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds (lo, hi) of the hard or soft QP rows for initial error dX0 (12,).
+
+        offsets: (U1 rows, bounded-state rows) at G = 0 when they are not cux dX0, csx dX0
+        (reference / disturbance terms and the steady-state offsets, SPEC 11).
+        """
         lim = self.params.limits
         mg = self.ue[0]
-        u1_off = prob.cux @ dx0
-        s_off = prob.csx @ dx0
+        if offsets is None:
+            u1_off = prob.cux @ dx0
+            s_off = prob.csx @ dx0
+        else:
+            u1_off, s_off = offsets
         u_lo, u_hi = lim.u1_min - mg - u1_off, lim.u1_max - mg - u1_off
         if not soft:
             return (
@@ -356,19 +553,75 @@ class MPC:
             raise ValueError(f"target must be finite, got {target.tolist()}")
         return x, target
 
-    def solve(self, x: np.ndarray, target: np.ndarray = np.zeros(3)) -> MpcSolution:
+    def solve(
+        self,
+        x: np.ndarray,
+        target: np.ndarray | Reference = np.zeros(3),
+        disturbance: np.ndarray | None = None,
+        applied: np.ndarray | None = None,
+    ) -> MpcSolution:
         """One receding-horizon step: plan from state ``x`` toward ``target``.
 
-        x: (12,) current state, SI units; target: (3,) position (m) or (4,) position + yaw (rad).
-        Returns the applied input U_0 = Ue - Kcl dX0 + g_0* and the plan (see MpcSolution).
-        Raises ValueError on bad shapes or non-finite values.
+        x: (12,) current (measured) state, SI units. target: (3,) position (m) or (4,)
+        position + yaw (rad), held over the horizon; or a :class:`Reference` with at least
+        N + 1 entries (r_0 for the current state .. r_N; extra entries are ignored), whose
+        error is penalised at every predicted step (eq. 8) with its velocity / acceleration
+        feed-forward; the model is linearised at the heading of r_0.
+        disturbance: (3,) world-frame force (N) to plan with, overriding the estimate.
+        applied: (4,) input actually applied over the period that ended at ``x``, for the
+        estimator (offset-free mode; default: this MPC's previous answer).
+        Returns the applied input U_0 = Ue + dU_ref,0 - Kcl dX0 + g_0* and the plan (see
+        MpcSolution). Raises ValueError on bad shapes or non-finite values.
+
+        Paper mode (options.offset_free False, no disturbance given) with a fixed target is
+        the paper's MPC exactly; otherwise see :meth:`_solve_offset` (SPEC 11).
         """
         t0 = time.perf_counter()
-        x, target = self._check_inputs(x, target)
-        if target[3] != self._yaw:
-            self._yaw = float(target[3])
+        ref = None
+        if isinstance(target, Reference):
+            ref = self._check_reference(target)
+            x, tgt = self._check_inputs(x, ref.target(0))
+        else:
+            x, tgt = self._check_inputs(x, target)
+        if tgt[3] != self._yaw:
+            self._yaw = float(tgt[3])
             self._prob = self._build(self.q, self.r, self._yaw)
             self._prev_g = None
+        d = self._disturbance(x, disturbance, applied)
+        if ref is None and (d is None or not d.any()):
+            sol = self._solve_fixed(x, tgt, t0)
+        else:
+            sol = self._solve_offset(x, tgt, ref, np.zeros(3) if d is None else d, t0)
+        self._last_u = sol.u
+        return sol
+
+    def _check_reference(self, ref: Reference) -> Reference:
+        if ref.steps < self.horizon:
+            raise ValidationError(
+                f"reference has {ref.steps + 1} entries, the horizon needs {self.horizon + 1}")
+        if ref.steps == self.horizon:
+            return ref
+        n1 = self.horizon + 1
+        return Reference(ref.positions[:n1], ref.yaw[:n1],
+                         None if ref.velocities is None else ref.velocities[:n1],
+                         None if ref.accelerations is None else ref.accelerations[:n1])
+
+    def _disturbance(self, x: np.ndarray, given: np.ndarray | None,
+                     applied: np.ndarray | None) -> np.ndarray | None:
+        """d (3,) to plan with: ``given``, else the estimator's (updated with x), else None."""
+        est = self.estimator
+        if est is not None:
+            est.set_yaw(self._yaw)
+            est.update(x, self._last_u if applied is None else applied)
+        if given is not None:
+            given = np.asarray(given, dtype=float)
+            if given.shape != (3,) or not np.isfinite(given).all():
+                raise ValidationError(f"disturbance must be a finite (3,) force, got {given!r}")
+            return given
+        return None if est is None else est.disturbance
+
+    def _solve_fixed(self, x: np.ndarray, target: np.ndarray, t0: float) -> MpcSolution:
+        """The paper's step (SPEC 5): fixed target, no disturbance."""
         prob = self._prob
         dx0 = self.error_state(x, target)
         if self.options.fast_path:
@@ -385,6 +638,141 @@ class MPC:
         if g is None or not np.all(np.isfinite(g)):
             return self._fallback(dx0, target, status, iters, t0)
         return self._make_solution(dx0, target, g, status, "qp", iters, t0)
+
+    # ------------------------------------------------------------ offset-free / reference
+    def _offset_maps(self) -> OffsetMaps:
+        """The current weight set's :class:`OffsetMaps` (built at first use: paper mode never
+        pays for them)."""
+        prob = self._prob
+        if prob.offsets is None:
+            prob.offsets = offset_maps(prob.pred, prob.cost_parts, prob.rows, self.horizon)
+        return prob.offsets
+
+    def _feedforward(self) -> FeedForward:
+        if self._ff is None or self._ff.yaw != self._yaw:
+            self._ff = FeedForward(self.params, self._yaw)
+        return self._ff
+
+    def _shift(self, x: np.ndarray, target: np.ndarray, ref: Reference | None,
+               d: np.ndarray) -> "_Shift":
+        """Reference states and inputs, initial error and affine term of one step (SPEC 11).
+
+        Fixed target: X_ref,k = X_s, dU_ref,k = dU_s (steady-state target), so C = 0.
+        Reference: X_ref,k, dU_ref,k from the feed-forward; C_k = A X_ref,k + B dU_ref,k + E d
+        - X_ref,k+1, the part of the reference the model cannot follow by itself.
+        """
+        n, prob, ff = self.horizon, self._prob, self._feedforward()
+        if ref is None:
+            xs, us = steady_state_target(target, d, ff)
+            r_states = np.broadcast_to(xs, (n + 1, 12))
+            r_inputs = np.broadcast_to(us, (n, 4))
+            c = None
+        else:
+            r_states, r_inputs = reference_states(ref, d, ff)
+            c = (r_states[:-1] @ prob.a.T + r_inputs @ prob.b.T + self._e @ d
+                 - r_states[1:]).ravel()
+        e0 = x - r_states[0]
+        e0[5] = (x[5] - r_states[0, 5] + math.pi) % (2.0 * math.pi) - math.pi
+        s_ref = r_states[1:].reshape(-1)[prob.rows.sel]
+        s_ref = np.where(prob.rows.quantity == BOUNDED_IDX.index(5), 0.0, s_ref)  # yaw: error
+        return _Shift(r_states, r_inputs, e0, c, r_inputs[:, 0], s_ref)
+
+    def _solve_offset(self, x: np.ndarray, target: np.ndarray, ref: Reference | None,
+                      d: np.ndarray, t0: float) -> MpcSolution:
+        """Step toward the steady-state target or along a reference, with d held (SPEC 11).
+
+        Errors e = X - X_ref, v = dU - dU_ref obey e_{k+1} = Phi e_k + B g_k + C_k under the
+        law v_k = -Kcl e_k + g_k, so eq. 8 on (e, v) has the same Hessian as the paper's QP and
+        a linear term F e0 + Fc C; the bounds of eq. 12 apply to the absolute U1 and angles
+        (offsets dU_ref, X_ref), the yaw bound to the yaw error as in paper mode.
+        """
+        prob, n, ng = self._prob, self.horizon, 4 * self.horizon
+        sh = self._shift(x, target, ref, d)
+        om = None if sh.c is None else self._offset_maps()
+        if self.options.fast_path:
+            closed = prob.cf_check @ sh.e0
+            if om is not None:
+                closed = closed + om.check_c @ sh.c
+            if self._shifted_feasible(prob, closed, sh):
+                plan = prob.cf_plan @ sh.e0
+                if om is not None:
+                    plan = plan + om.plan_c @ sh.c
+                return self._shifted_solution(sh, closed[:ng], plan, "closed_form",
+                                              "closed_form", 0, t0, d)
+        qg = prob.f @ sh.e0
+        u1_off = prob.cux @ sh.e0 + sh.u1_ref
+        s_off = prob.csx @ sh.e0 + sh.s_ref
+        if om is not None:
+            qg = qg + om.fc @ sh.c
+            u1_off = u1_off + om.cuc @ sh.c
+            s_off = s_off + om.csc @ sh.c
+        g, status, iters = self._solve_qp(prob, sh.e0, qg, (u1_off, s_off))
+        if g is None or not np.all(np.isfinite(g)):
+            return self._shifted_fallback(sh, status, iters, t0, d)
+        plan = np.concatenate([prob.ux @ sh.e0 + prob.ug @ g, prob.sx @ sh.e0 + prob.sg @ g])
+        if om is not None:
+            plan = plan + np.concatenate([om.uc @ sh.c, om.sc @ sh.c])
+        return self._shifted_solution(sh, g, plan, status, "qp", iters, t0, d)
+
+    def _shifted_feasible(self, prob: _Problem, closed: np.ndarray, sh: "_Shift") -> bool:
+        """:meth:`_closed_form_feasible` on absolute U1 and angles (offsets of ``sh``)."""
+        ng, n = 4 * self.horizon, self.horizon
+        lim = self.params.limits
+        u1 = self.ue[0] + sh.u1_ref + closed[ng:ng + n]
+        if u1.min() < lim.u1_min or u1.max() > lim.u1_max:
+            return False
+        return bool((np.abs(sh.s_ref + closed[ng + n:]) <= prob.bound).all())
+
+    def _plan_cost(self, e: np.ndarray, v: np.ndarray) -> float:
+        """eq. 8 of a plan: e (N, 12) errors e_1..e_N, v (N, 4) input errors v_0..v_{N-1}."""
+        p = self._prob.p
+        return float(np.sum(e * e * self.q) + e[-1] @ p @ e[-1] + np.sum(v * v * self.r))
+
+    def _shifted_solution(self, sh: "_Shift", g: np.ndarray, plan: np.ndarray, status: str,
+                          method: str, iters: int, t0: float, d: np.ndarray) -> MpcSolution:
+        """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]."""
+        lim, n = self.params.limits, self.horizon
+        v = plan[:4 * n].reshape(n, 4)
+        e = plan[4 * n:].reshape(n, 12)
+        inputs = self.ue + sh.r_inputs + v
+        u = inputs[0].copy()
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        if not np.isfinite(u).all() or not np.isfinite(plan).all():
+            return self._shifted_fallback(sh, "non-finite input", iters, t0, d)
+        self._prev_g = g
+        v0 = u - self.ue - sh.r_inputs[0]
+        return MpcSolution(
+            u=u, g=g.reshape(n, 4).copy(), predicted_states=sh.r_states[1:] + e,
+            predicted_inputs=inputs, status=status, method=method, iterations=iters,
+            solve_time=time.perf_counter() - t0,
+            stage_cost=float(sh.e0 @ (self.q * sh.e0) + v0 @ (self.r * v0)),
+            cost=self._plan_cost(e, v), disturbance=np.array(d, dtype=float),
+        )
+
+    def _shifted_fallback(self, sh: "_Shift", reason: str, iters: int, t0: float,
+                          d: np.ndarray) -> MpcSolution:
+        """Stabilising law around the reference, U1 clipped (SPEC 5 failure mode)."""
+        lim, n, prob = self.params.limits, self.horizon, self._prob
+        u = self.ue + sh.r_inputs[0] - prob.k @ sh.e0
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)
+        if not np.all(np.isfinite(u)):
+            u = self.ue.copy()
+        self._prev_g = None
+        e = prob.sx @ sh.e0
+        v = prob.ux @ sh.e0
+        if sh.c is not None:
+            om = self._offset_maps()
+            e, v = e + om.sc @ sh.c, v + om.uc @ sh.c
+        e, v = e.reshape(n, 12), v.reshape(n, 4)
+        v0 = u - self.ue - sh.r_inputs[0]
+        cost = self._plan_cost(e, v) if np.isfinite(e).all() and np.isfinite(v).all() else 0.0
+        return MpcSolution(
+            u=u, g=np.zeros((n, 4)), predicted_states=sh.r_states[1:] + e,
+            predicted_inputs=self.ue + sh.r_inputs + v, status=f"fallback: {reason}",
+            method="fallback", iterations=iters, solve_time=time.perf_counter() - t0,
+            stage_cost=float(sh.e0 @ (self.q * sh.e0) + v0 @ (self.r * v0)), cost=cost,
+            disturbance=np.array(d, dtype=float),
+        )
 
     def _closed_form_feasible(self, prob: _Problem, closed: np.ndarray) -> bool:
         """Whether the unconstrained optimum meets every bound, from ``closed`` = cf_check dX0
@@ -404,12 +792,17 @@ class MPC:
             return False
         return bool(np.all(np.abs(prob.cs @ g + prob.csx @ dx0) <= prob.bound))
 
-    def _within(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray, tol: float = 1e-3) -> bool:
+    def _within(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray, tol: float = 1e-3,
+                s_off: np.ndarray | None = None) -> bool:
         """Whether a back-end's hard-QP answer G really meets the state bounds (to ``tol``, in
-        rad or rad/s: the solvers' own tolerance, far below anything that matters in flight)."""
-        return bool(np.all(np.abs(prob.cs @ g + prob.csx @ dx0) <= prob.bound + tol))
+        rad or rad/s: the solvers' own tolerance, far below anything that matters in flight).
+        s_off: bounded-state rows at G = 0 when not csx dX0."""
+        off = prob.csx @ dx0 if s_off is None else s_off
+        return bool(np.all(np.abs(prob.cs @ g + off) <= prob.bound + tol))
 
-    def _solve_qp(self, prob: _Problem, dx0: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+    def _solve_qp(self, prob: _Problem, dx0: np.ndarray, qg: np.ndarray | None = None,
+                  offsets: tuple[np.ndarray, np.ndarray] | None = None,
+                  ) -> tuple[np.ndarray | None, str, int]:
         """Constrained solve for dX0; returns (G or None, status text, iterations).
 
         Two phases, one problem: the QP with hard state bounds is tried first; only when it is
@@ -418,19 +811,21 @@ class MPC:
         """
         o = self.options
         ng, ns = 4 * self.horizon, len(BOUNDED_IDX)
-        qg = prob.f @ dx0
+        if qg is None:
+            qg = prob.f @ dx0
         warm = None
         if self._prev_g is not None:  # shifted previous plan; the law takes over at the end
             warm = np.concatenate([self._prev_g[4:], np.zeros(4)])
         self.prepare()
-        lo, hi = self._bounds(prob, dx0, soft=False)
+        lo, hi = self._bounds(prob, dx0, soft=False, offsets=offsets)
         res = prob.hard.solve(qg, lo, hi, warm)
         iters = res.iterations
-        if res.ok and self._within(prob, dx0, res.x):
+        if res.ok and self._within(prob, dx0, res.x,
+                                   s_off=None if offsets is None else offsets[1]):
             return res.x, res.status, iters
         if prob.soft is None:
             prob.soft = make_backend(o.solver, *self._soft_matrices(prob), o.qp)
-        lo, hi = self._bounds(prob, dx0, soft=True)
+        lo, hi = self._bounds(prob, dx0, soft=True, offsets=offsets)
         q_soft = np.concatenate([qg, np.full(ns, o.soft_penalty_linear)])
         x0 = None if warm is None else np.concatenate([warm, np.zeros(ns)])
         res2 = prob.soft.solve(q_soft, lo, hi, x0)

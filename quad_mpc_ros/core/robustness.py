@@ -28,7 +28,7 @@ from typing import Sequence
 import numpy as np
 
 from .episode import EpisodeResult
-from .mpc import MPC
+from .mpc import MPC, MpcOptions
 from .params import QuadParams
 from .scenarios import Scenario, run_scenario
 from .weights import WeightSet
@@ -106,11 +106,13 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
 def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
                      params: QuadParams = QuadParams(), radius: float = SUCCESS_RADIUS,
                      hold_time: float = HOLD_TIME,
-                     violation_tol: float = VIOLATION_TOL) -> list[EpisodeMetrics]:
-    """Fly every scenario with ``ws`` (one reused nominal MPC); one metrics row per scenario."""
+                     violation_tol: float = VIOLATION_TOL,
+                     options: MpcOptions = MpcOptions()) -> list[EpisodeMetrics]:
+    """Fly every scenario with ``ws`` (one reused nominal MPC built with ``options``, e.g.
+    ``MpcOptions(offset_free=True)``); one metrics row per scenario."""
     if not scenarios:
         raise ValueError("scenarios must not be empty")
-    mpc = MPC(params, ws.q, ws.r)
+    mpc = MPC(params, ws.q, ws.r, options=options)
     return [
         episode_metrics(run_scenario(ws.q, ws.r, sc, mpc=mpc, params=params), params,
                         ws.name, sc.name, radius, hold_time, violation_tol)

@@ -34,6 +34,7 @@ import yaml
 from .episode import PAPER_START, PAPER_STEPS, PAPER_TARGET, EpisodeResult, hover_state, run_episode
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
+from .reference import Reference
 
 GUST_COMPONENTS = 5
 TARGET_KINDS = ("fixed", "waypoints", "circle")
@@ -94,6 +95,26 @@ class TargetSpec:
             c = self.points[0]
             p = (c[0] + self.radius * math.cos(w * t), c[1] + self.radius * math.sin(w * t), c[2])
         return np.array([p[0], p[1], p[2], self.yaw])
+
+    def reference(self, start: float, dt: float, horizon: int) -> Reference:
+        """:class:`Reference` at t = start + k dt, k = 0..horizon (what the MPC previews).
+
+        fixed / waypoints: positions and yaw only (a waypoint change is seen coming);
+        circle: with the analytic velocity R w (-sin wt, cos wt, 0) and acceleration
+        -R w^2 (cos wt, sin wt, 0) as feed-forward.
+        """
+        ts = start + dt * np.arange(int(horizon) + 1)
+        yaw = np.full(len(ts), self.yaw)
+        if self.kind != "circle":
+            pos = np.array([self.at(t)[:3] for t in ts])
+            return Reference(pos, yaw)
+        w = 2.0 * math.pi / self.period
+        c, s = np.cos(w * ts), np.sin(w * ts)
+        centre = np.array(self.points[0])
+        pos = centre + self.radius * np.column_stack([c, s, np.zeros_like(c)])
+        vel = self.radius * w * np.column_stack([-s, c, np.zeros_like(c)])
+        acc = -self.radius * w * w * np.column_stack([c, s, np.zeros_like(c)])
+        return Reference(pos, yaw, vel, acc)
 
     def function(self) -> Callable[[float], np.ndarray] | np.ndarray:
         """What ``run_episode(target=...)`` takes: the (4,) array if fixed, else t -> (4,)."""
@@ -248,6 +269,7 @@ class Scenario:
             "plant_params": self.mismatch.plant(params) if self.mismatch.active else None,
             "disturbance": self.wind.function(self.seed),
             "measure": self.noise.function(self.seed),
+            "reference": None if self.target.kind == "fixed" else self.target.reference,
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -482,11 +504,15 @@ def scenario_batch_cost(
     scenarios: Sequence[Scenario],
     mpc: MPC | None = None,
     params: QuadParams = QuadParams(),
+    options: MpcOptions = MpcOptions(),
 ) -> float:
-    """Mean eq. 14 cost of (q, r) over ``scenarios`` (diverged episodes count their penalty)."""
+    """Mean eq. 14 cost of (q, r) over ``scenarios`` (diverged episodes count their penalty).
+
+    options: MPC options when no ``mpc`` is given (e.g. ``MpcOptions(offset_free=True)``)."""
     if len(scenarios) == 0:
         raise ValueError("scenarios must not be empty")
-    costs = [run_scenario(q, r, s, mpc=mpc, params=params).cost for s in scenarios]
+    costs = [run_scenario(q, r, s, mpc=mpc, params=params, options=options).cost
+             for s in scenarios]
     return float(np.mean(costs))
 
 
@@ -496,20 +522,23 @@ class ScenarioBatchEvaluator:
     Picklable (the MPC is rebuilt lazily in each process), so it works with tuning workers.
     """
 
-    def __init__(self, scenarios: Sequence[Scenario], params: QuadParams = QuadParams()) -> None:
+    def __init__(self, scenarios: Sequence[Scenario], params: QuadParams = QuadParams(),
+                 options: MpcOptions = MpcOptions()) -> None:
         self.scenarios = tuple(scenarios)
         if not self.scenarios:
             raise ValueError("scenarios must not be empty")
         self.params = params
+        self.options = options
         self._mpc: MPC | None = None
 
     def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
         if self._mpc is None:
-            self._mpc = MPC(self.params, q, r)
+            self._mpc = MPC(self.params, q, r, options=self.options)
         return scenario_batch_cost(q, r, self.scenarios, mpc=self._mpc, params=self.params)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"scenarios": self.scenarios, "params": self.params, "_mpc": None}
+        return {"scenarios": self.scenarios, "params": self.params, "options": self.options,
+                "_mpc": None}
 
 
 def paper_scenario(steps: int = PAPER_STEPS) -> Scenario:

@@ -1,0 +1,211 @@
+"""Disturbance estimate for offset-free tracking (SPEC 11): a Kalman filter on the hover model
+augmented with a constant-in-expectation world-frame force d (N).
+
+Augmented model, z = [X (12); d (3)] (Pannocchia & Rawlings 2003)::
+
+    X_{k+1} = A X_k + B dU_k + E d_k,   E = [0; 0; (T/m) I_3; 0]   (d enters the velocity rows)
+    d_{k+1} = d_k + w_k                                            (random walk)
+    y_k     = X_k + v_k                                            (full state measured)
+
+(A, B) is the MPC's hover model (eq. 7, same discretisation and heading); dU = U - Ue is the
+input actually applied over the previous period. With the full state measured the augmented
+pair is detectable (d is seen through the velocity rows), so the steady-state Kalman gain
+exists: it is computed once per model from the filter DARE (scipy) and each step costs two
+small matrix-vector products. A body torque is not estimated: the rate rows' offsets (inertia
+mismatch) average out at hover, and a torque estimate would only slow the filter down.
+
+Robustness: a non-finite measurement or input skips the update (the estimate is kept,
+:attr:`DisturbanceEstimator.skipped` counts it); each component of d is clipped to
+``+-EstimatorOptions.max_force`` after every update (default 5 N, ~30 % of the QBall 2's
+weight: a wild measurement cannot run the estimate away, and the tilt that cancels it stays
+within the angle limit); :meth:`reset` forgets everything (new episode).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from .errors import ValidationError
+from .linearize import hover_jacobians, hover_model
+from .params import QuadParams
+from .validation import finite_float
+
+#: Number of disturbance components (world-frame force x, y, z).
+N_DIST = 3
+
+
+@dataclass(frozen=True)
+class EstimatorOptions:
+    """Noise model of the disturbance Kalman filter (standard deviations; SI units).
+
+    Process noise per step T: ``process_position`` (m), ``process_angle`` (rad),
+    ``process_velocity`` (m/s), ``process_rate`` (rad/s) on the state (linear-model error),
+    ``process_force`` (N) on the disturbance random walk (how fast d may change).
+    Measurement noise: ``meas_position`` (m), ``meas_angle`` (rad), ``meas_velocity`` (m/s),
+    ``meas_rate`` (rad/s). ``max_force``: bound on each |d_i| (N).
+
+    Defaults: measurement noise at the level of the scenario generator's largest sensor noise
+    (config/scenarios.yaml ``noise_max``); process noise small on positions and angles (the
+    linear model integrates them exactly) and larger on velocities (drag, thrust and tilt
+    nonlinearity); a force random walk of 0.05 N per step, which lets d̂ settle in ~2-3 s.
+    """
+
+    process_position: float = 1e-3
+    process_angle: float = 1e-3
+    process_velocity: float = 1e-2
+    process_rate: float = 1e-2
+    process_force: float = 0.05
+    meas_position: float = 0.02
+    meas_angle: float = 0.005
+    meas_velocity: float = 0.05
+    meas_rate: float = 0.02
+    max_force: float = 5.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            finite_float(getattr(self, f.name), f"EstimatorOptions.{f.name}",
+                         strictly_positive=True)
+
+    def process_covariance(self) -> np.ndarray:
+        """(15, 15) diagonal process noise covariance of [X; d]."""
+        s = np.concatenate([np.repeat([self.process_position, self.process_angle,
+                                       self.process_velocity, self.process_rate], 3),
+                            np.full(N_DIST, self.process_force)])
+        return np.diag(s**2)
+
+    def measurement_covariance(self) -> np.ndarray:
+        """(12, 12) diagonal measurement noise covariance of X."""
+        s = np.repeat([self.meas_position, self.meas_angle, self.meas_velocity, self.meas_rate], 3)
+        return np.diag(s**2)
+
+
+def disturbance_matrix(params: QuadParams, dt: float, method: str = "euler") -> np.ndarray:
+    """E (12, 3): how a world-frame force d (N), held over T, enters the discrete model.
+
+    "euler" (eq. 7, SPEC 11): E = [0; 0; (T/m) I_3; 0], d in the velocity rows only.
+    "zoh": the exact zero-order-hold integral of the continuous input d/m (it also moves the
+    position rows by ~T^2/2m), consistent with hover_model(method="zoh").
+    """
+    ec = np.zeros((12, N_DIST))
+    ec[6:9, :] = np.eye(3) / params.m
+    if method == "euler":
+        return ec * dt
+    if method != "zoh":
+        raise ValidationError(f"method must be 'euler' or 'zoh', got {method!r}")
+    ac, _ = hover_jacobians(params, 0.0)  # d does not reach the angle columns: yaw-free
+    m = np.zeros((12 + N_DIST, 12 + N_DIST))
+    m[:12, :12] = ac
+    m[:12, 12:] = ec
+    return expm(m * dt)[:12, 12:]
+
+
+def augmented_model(a: np.ndarray, b: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Aa (15, 15), Ba (15, 4)) of z = [X; d]: X+ = A X + B dU + E d, d+ = d."""
+    nx, nd = a.shape[0], e.shape[1]
+    aa = np.eye(nx + nd)
+    aa[:nx, :nx] = a
+    aa[:nx, nx:] = e
+    ba = np.vstack([b, np.zeros((nd, b.shape[1]))])
+    return aa, ba
+
+
+def steady_state_gain(aa: np.ndarray, qn: np.ndarray, rn: np.ndarray) -> np.ndarray:
+    """Steady-state Kalman gain L (15, 12) of z+ = Aa z + w, y = [I 0] z + v (filter form).
+
+    Solves the filter DARE P = Aa P Aa' - Aa P C'(C P C' + Rn)^-1 C P Aa' + Qn for the a-priori
+    covariance P; L = P C' (C P C' + Rn)^-1 is the measurement-update gain. Raises ValueError
+    (scipy) if the pair is not detectable.
+    """
+    nx = rn.shape[0]
+    c = np.zeros((nx, aa.shape[0]))
+    c[:, :nx] = np.eye(nx)
+    p = solve_discrete_are(aa.T, c.T, qn, rn)
+    p = 0.5 * (p + p.T)
+    return p @ c.T @ np.linalg.inv(c @ p @ c.T + rn)
+
+
+class DisturbanceEstimator:
+    """Steady-state Kalman filter over [X; d] (module doc).
+
+    params: the controller's model; dt: T (s, default params.dt); discretization: "euler" or
+    "zoh" (as the MPC's); yaw: hover heading of the model (rad); options: noise model.
+    Use: ``update(x_measured, u_applied)`` once per step, where u_applied is the input applied
+    over the period that ended at this measurement (None at the first step); read
+    :attr:`disturbance`.
+    """
+
+    def __init__(self, params: QuadParams = QuadParams(), dt: float | None = None,
+                 discretization: str = "euler", yaw: float = 0.0,
+                 options: EstimatorOptions = EstimatorOptions()) -> None:
+        self.params = params
+        self.dt = float(params.dt if dt is None else dt)
+        self.discretization = discretization
+        self.options = options
+        self.ue = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
+        self.e = disturbance_matrix(params, self.dt, discretization)
+        self._yaw = math.nan
+        self.set_yaw(yaw)
+        self.reset()
+
+    def set_yaw(self, yaw: float) -> None:
+        """Relinearise at heading ``yaw`` (rad): new model and gain (no-op if unchanged)."""
+        yaw = float(yaw)
+        if yaw == self._yaw:
+            return
+        a, b = hover_model(self.params, self.dt, self.discretization, yaw)
+        self.a, self.b = a, b
+        self.aa, self.ba = augmented_model(a, b, self.e)
+        self.gain = steady_state_gain(self.aa, self.options.process_covariance(),
+                                      self.options.measurement_covariance())
+        self._yaw = yaw
+
+    def reset(self) -> None:
+        """Forget the estimate (new episode): the next update starts from that measurement
+        with d̂ = 0."""
+        self._z: np.ndarray | None = None
+        self.skipped = 0
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """(3,) current estimate d̂ (N, world frame); zeros before the first update."""
+        return np.zeros(N_DIST) if self._z is None else self._z[12:].copy()
+
+    @property
+    def state(self) -> np.ndarray | None:
+        """(12,) filtered state estimate, or None before the first update."""
+        return None if self._z is None else self._z[:12].copy()
+
+    def update(self, x: np.ndarray, u_applied: np.ndarray | None) -> np.ndarray:
+        """One filter step with measurement x (12,) and the applied input u_applied (4,) (N,
+        N, N, N m) of the previous period; returns d̂ (3,).
+
+        The first update (or one with u_applied None) initialises X̂ = x, keeping d̂. A
+        non-finite x or u_applied skips the step (estimate kept, ``skipped`` += 1).
+        Yaw errors are wrapped, so a measured heading jump of 2 pi is no innovation.
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape != (12,):
+            raise ValidationError(f"x must have shape (12,), got {x.shape}")
+        if not np.isfinite(x).all():
+            self.skipped += 1
+            return self.disturbance
+        if self._z is None or u_applied is None:
+            d = self.disturbance
+            self._z = np.concatenate([x, d])
+            return d.copy()
+        u = np.asarray(u_applied, dtype=float)
+        if u.shape != (4,):
+            raise ValidationError(f"u_applied must have shape (4,), got {u.shape}")
+        if not np.isfinite(u).all():
+            self.skipped += 1
+            return self.disturbance
+        z = self.aa @ self._z + self.ba @ (u - self.ue)  # predict
+        innov = x - z[:12]
+        innov[5] = (innov[5] + math.pi) % (2.0 * math.pi) - math.pi
+        z = z + self.gain @ innov  # measurement update (steady-state gain)
+        np.clip(z[12:], -self.options.max_force, self.options.max_force, out=z[12:])
+        self._z = z
+        return z[12:].copy()
