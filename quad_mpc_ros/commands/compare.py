@@ -40,6 +40,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plot")
+    p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=False,
+                   help="offset-free MPC: disturbance estimate + steady-state target (SPEC 11); "
+                   "default off: the paper's method, which reproduces the paper's figures")
     p.set_defaults(func=run)
 
 
@@ -88,6 +91,7 @@ def markdown_table(rows: list[dict[str, Any]], steps: int) -> str:
 def run(args: argparse.Namespace) -> int:
     """Fly each weight set, write compare.json / compare.md / Fig. 5."""
     from ..core.episode import run_episode
+    from ..core.mpc import MpcOptions
     from ..core.weights import resolve_weights
     from ..core.tuning import atomic_write_text
 
@@ -100,10 +104,12 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows, curves = [], []
     for label, ws in sets:
-        result = run_episode(ws.q, ws.r, steps=args.steps)
+        result = run_episode(ws.q, ws.r, steps=args.steps,
+                             options=MpcOptions(offset_free=args.offset_free))
         rows.append(episode_row(label, ws, result))
         curves.append((label, result.time[1:], result.tracking_error))
-    doc = {"steps": args.steps, "scenario": "paper", "sets": rows}
+    doc = {"steps": args.steps, "scenario": "paper", "offset_free": bool(args.offset_free),
+           "sets": rows}
     atomic_write_text(out / "compare.json", json.dumps(doc, indent=2) + "\n")
     atomic_write_text(out / "compare.md", markdown_table(rows, args.steps))
     if not args.no_plots:

@@ -31,7 +31,13 @@ def register(subparsers) -> None:
     p.add_argument("--weights", nargs="+", required=True,
                    help="weight sets: names (paper-learned, trial-and-error) or YAML files")
     p.add_argument("--scenarios", default="held-out",
-                   help="suite of config/scenarios.yaml (default held-out)")
+                   help="suite of config/scenarios.yaml or of --scenarios-file (default held-out)")
+    p.add_argument("--scenarios-file", default=None, metavar="FILE.yaml",
+                   help="a suites file in config/scenarios.yaml format (default: the package's)")
+    p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=True,
+                   help="offset-free MPC (disturbance estimate + steady-state target, SPEC 11); "
+                   "default on: suites have wind and model mismatch; --no-offset-free for the "
+                   "paper's method")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--radius", type=float, default=0.2, help="success radius in m (0.2)")
     p.add_argument("--hold-time", type=float, default=2.0,
@@ -81,7 +87,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--radius must be > 0, got {args.radius}")
     if args.hold_time < 0:
         raise ValueError(f"--hold-time must be >= 0, got {args.hold_time}")
-    scenarios = load_suite(args.scenarios)
+    from ..core.mpc import MpcOptions
+
+    scenarios = load_suite(args.scenarios, args.scenarios_file)
+    options = MpcOptions(offset_free=args.offset_free)
     if args.limit is not None:
         if args.limit < 1:
             raise ValueError(f"--limit must be >= 1, got {args.limit}")
@@ -97,15 +106,19 @@ def run(args: argparse.Namespace) -> int:
     if not args.violation_tol >= 0:
         raise ValueError(f"--violation-tol must be >= 0, got {args.violation_tol}")
     per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius, hold_time=args.hold_time,
-                                     violation_tol=args.violation_tol) for ws in sets}
+                                     violation_tol=args.violation_tol, options=options)
+           for ws in sets}
     summaries = [summarise_metrics(rows) for rows in per.values()]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    header = (f"Robustness over suite {args.scenarios!r} ({len(scenarios)} scenarios); success "
-              f"= within {args.radius} m for the last {args.hold_time} s.\n\n")
+    mode = "offset-free" if args.offset_free else "paper mode (no offset-free)"
+    header = (f"Robustness over suite {args.scenarios!r} ({len(scenarios)} scenarios), {mode}; "
+              f"success = within {args.radius} m for the last {args.hold_time} s.\n\n")
     table = markdown_table(summaries)
     atomic_write_text(out / "robustness.md", header + table)
-    doc = {"scenarios": args.scenarios, "n_scenarios": len(scenarios), "radius": args.radius,
+    doc = {"scenarios": args.scenarios, "scenarios_file": args.scenarios_file,
+           "offset_free": bool(args.offset_free), "n_scenarios": len(scenarios),
+           "radius": args.radius,
            "hold_time": args.hold_time, "violation_tol": args.violation_tol,
            "weights": {ws.name: {"q": ws.q.tolist(), "r": ws.r.tolist()} for ws in sets},
            "summary": summaries,

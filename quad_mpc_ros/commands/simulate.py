@@ -15,6 +15,9 @@ def register(subparsers) -> None:
     p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
     p.add_argument("--solver", default="daqp", choices=["daqp", "osqp"], help="QP back-end")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=False,
+                   help="offset-free MPC: disturbance estimate + steady-state target (SPEC 11); "
+                   "default off: the paper's method, which reproduces the paper's figures")
     p.set_defaults(func=run)
 
 
@@ -28,8 +31,10 @@ def run(args: argparse.Namespace) -> int:
     ws = resolve_weights(args.weights)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    res = run_episode(ws.q, ws.r, steps=args.steps, options=MpcOptions(solver=args.solver))
-    summary = {"weights": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist(), **episode_summary(res)}
+    options = MpcOptions(solver=args.solver, offset_free=args.offset_free)
+    res = run_episode(ws.q, ws.r, steps=args.steps, options=options)
+    summary = {"weights": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist(),
+               "offset_free": bool(args.offset_free), **episode_summary(res)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     t = res.time
     plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")

@@ -81,6 +81,16 @@ def register(subparsers) -> None:
         "cost over its scenarios, each with its own steps; --steps is then unused); default: "
         "the paper's single scenario. Give it again with --resume",
     )
+    p.add_argument(
+        "--scenarios-file", default=None, metavar="FILE.yaml",
+        help="a suites file in config/scenarios.yaml format, with --scenarios NAME",
+    )
+    p.add_argument(
+        "--offset-free", action=argparse.BooleanOptionalAction, default=None,
+        help="offset-free MPC (SPEC 11); default: on with --scenarios (suites have wind and "
+        "mismatch), off on the paper scenario (the paper's method, reproduces eq. 20). "
+        "Recorded in the checkpoint (metadata offset_free) when on",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     # Hidden, for tests and measurements of the loop itself: a cheap synthetic cost.
     p.add_argument("--evaluator", choices=("episode", "synthetic"), default=None,
@@ -185,17 +195,31 @@ def run(args: argparse.Namespace) -> int:
         convergence_threshold=s["convergence_threshold"],
         reinforcement=s["reinforcement"],
     )
-    if getattr(args, "scenarios", None):
+    from ..core.mpc import MpcOptions
+
+    suite = getattr(args, "scenarios", None)
+    suites_file = getattr(args, "scenarios_file", None)
+    if suites_file is not None and not suite:
+        raise ValueError("--scenarios-file needs --scenarios NAME (the suite in that file)")
+    offset_free = getattr(args, "offset_free", None)
+    if offset_free is None:
+        offset_free = bool(suite)
+    options = MpcOptions(offset_free=bool(offset_free))
+    of_meta = {"offset_free": True} if offset_free else {}  # paper-mode checkpoints unchanged
+    if suite:
         from ..core.scenarios import ScenarioBatchEvaluator, load_suite
 
-        evaluate = ScenarioBatchEvaluator(load_suite(args.scenarios))
-        metadata = {"evaluator": "scenarios", "scenarios": args.scenarios}
+        evaluate = ScenarioBatchEvaluator(load_suite(suite, suites_file), options=options)
+        metadata = {"evaluator": "scenarios", "scenarios": suite, **of_meta}
+        if suites_file is not None:
+            metadata["scenarios_file"] = str(suites_file)
     elif s["evaluator"] == "synthetic":
         evaluate = SyntheticEvaluator(delay=max(0.0, args.synthetic_delay))
         metadata = {"evaluator": "synthetic"}
     else:
-        evaluate = EpisodeEvaluator(steps=s["steps"])
-        metadata = {"evaluator": "episode", "steps": s["steps"]}
+        evaluate = EpisodeEvaluator(steps=s["steps"],
+                                    options={"options": options} if offset_free else {})
+        metadata = {"evaluator": "episode", "steps": s["steps"], **of_meta}
     progress = None if args.quiet else ProgressLine()
     try:
         summary = run_tuning(

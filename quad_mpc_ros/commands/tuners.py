@@ -31,6 +31,11 @@ def register(subparsers) -> None:
     p.add_argument("--scenarios", default=None,
                    help="suite of config/scenarios.yaml to average the cost over "
                    "(default: the paper's single scenario)")
+    p.add_argument("--scenarios-file", default=None, metavar="FILE.yaml",
+                   help="a suites file in config/scenarios.yaml format, with --scenarios NAME")
+    p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=None,
+                   help="offset-free MPC (SPEC 11); default: on with --scenarios (suites have "
+                   "wind and mismatch), off on the paper scenario (the paper's method)")
     p.add_argument("--tuners", nargs="+", default=None,
                    help="tuners to run (default: all available of fala fala-spec random cmaes tpe)")
     p.add_argument("--steps", type=int, default=150,
@@ -42,19 +47,28 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def make_evaluator(scenarios: str | None, steps: int):
-    """The evaluator: a ScenarioBatchEvaluator on the suite, or on the paper scenario."""
+def make_evaluator(scenarios: str | None, steps: int, scenarios_file: str | None = None,
+                   offset_free: bool | None = None):
+    """The evaluator: a ScenarioBatchEvaluator on the suite, or on the paper scenario.
+
+    offset_free None: on for a suite, off for the paper scenario."""
+    from ..core.mpc import MpcOptions
     from ..core.scenarios import ScenarioBatchEvaluator, load_suite, paper_scenario
 
+    if offset_free is None:
+        offset_free = scenarios is not None
+    options = MpcOptions(offset_free=bool(offset_free))
     if scenarios is None:
-        return ScenarioBatchEvaluator([paper_scenario(steps)])
-    return ScenarioBatchEvaluator(load_suite(scenarios))
+        return ScenarioBatchEvaluator([paper_scenario(steps)], options=options)
+    return ScenarioBatchEvaluator(load_suite(scenarios, scenarios_file), options=options)
 
 
-def _job(name: str, scenarios: str | None, steps: int, budget: int, seed: int):
+def _job(name: str, scenarios: str | None, steps: int, budget: int, seed: int,
+         scenarios_file: str | None = None, offset_free: bool | None = None):
     from ..core.tuners import run_tuner
 
-    return run_tuner(name, make_evaluator(scenarios, steps), budget, seed)
+    return run_tuner(name, make_evaluator(scenarios, steps, scenarios_file, offset_free),
+                     budget, seed)
 
 
 def _result_dict(r) -> dict:
@@ -110,11 +124,14 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--tuners: unknown tuner {n!r}; known: {sorted(TUNERS)}")
         if n not in avail:
             raise ValueError(f"--tuners: {n!r} needs a package that is not installed")
-    make_evaluator(args.scenarios, args.steps)  # fail early on a bad suite name
+    if args.scenarios_file is not None and args.scenarios is None:
+        raise ValueError("--scenarios-file needs --scenarios NAME (the suite in that file)")
+    offset_free = args.scenarios is not None if args.offset_free is None else args.offset_free
+    make_evaluator(args.scenarios, args.steps, args.scenarios_file, offset_free)  # fail early
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(n, args.scenarios, args.steps, args.budget, s) for n in names
-            for s in range(args.seeds)]
+    jobs = [(n, args.scenarios, args.steps, args.budget, s, args.scenarios_file, offset_free)
+            for n in names for s in range(args.seeds)]
     results = []
     if args.workers == 1:
         for job in jobs:
@@ -133,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
               f"mean ± sd over {args.seeds} seed(s); B = {args.budget}.\n\n")
     atomic_write_text(out / "tuners.md", header + table)
     doc = {"budget": args.budget, "seeds": args.seeds, "scenarios": args.scenarios,
+           "scenarios_file": args.scenarios_file, "offset_free": bool(offset_free),
            "steps": args.steps if args.scenarios is None else None, "tuners": names,
            "table": rows, "runs": [_result_dict(r) for r in results]}
     atomic_write_text(out / "tuners.json", json.dumps(doc, indent=1) + "\n")
