@@ -78,7 +78,9 @@ class EpisodeResult:
     position (m) + yaw (rad) targets; inputs: (T, 4) applied U; perturbations: (T, N, 4) g plans;
     stage_costs, plan_costs: (T,) MPC stage cost and plan cost J; tracking_error: (T,) e(t) for
     t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP iterations; methods: (T,) solver path
-    per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps.
+    per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps;
+    disturbances: (T, 3) world-frame force (N) each plan was made with (d̂ in offset-free mode,
+    zeros in paper mode).
     """
 
     time: np.ndarray
@@ -95,6 +97,7 @@ class EpisodeResult:
     cost: float
     diverged: bool
     steps: int
+    disturbances: np.ndarray | None = None
 
     @property
     def solver_failures(self) -> int:
@@ -195,6 +198,7 @@ def run_episode(
     err = np.empty(steps)
     times = np.empty(steps)
     iters = np.empty(steps, dtype=int)
+    dist = np.empty((steps, 3))
     methods: list[str] = []
     states[0] = x
     targets[0] = target_fn(0.0)
@@ -210,6 +214,7 @@ def run_episode(
         stage[k], plan[k] = sol.stage_cost, sol.cost
         times[k], iters[k] = sol.solve_time, sol.iterations
         methods.append(sol.method)
+        dist[k] = sol.disturbance
         f_ext = None if disturbance is None else disturbance(k * dt)
         x = plant_step(x, sol.u, plant, dt, substeps, f_ext)
         states[k + 1] = x
@@ -237,4 +242,5 @@ def run_episode(
         cost=cost,
         diverged=diverged,
         steps=steps,
+        disturbances=dist[sl].copy(),
     )

@@ -1,0 +1,173 @@
+"""Disturbance Kalman filter (core.estimator) and steady-state targets (core.steady_state)."""
+import math
+
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core.episode import hover_state
+from quad_mpc_ros.core.errors import ValidationError
+from quad_mpc_ros.core.estimator import (
+    DisturbanceEstimator,
+    EstimatorOptions,
+    augmented_model,
+    disturbance_matrix,
+    steady_state_gain,
+)
+from quad_mpc_ros.core.linearize import hover_jacobians, hover_model
+from quad_mpc_ros.core.mpc import MPC, MpcOptions
+from quad_mpc_ros.core.scenarios import Scenario, SensorNoise, Wind, run_scenario
+from quad_mpc_ros.core.steady_state import FeedForward, steady_state_target
+from quad_mpc_ros.core.weights import PAPER_LEARNED
+
+Q, R = PAPER_LEARNED.q, PAPER_LEARNED.r
+OFFSET_FREE = MpcOptions(offset_free=True)
+
+
+def kf_recursion_gain(aa, qn, rn, iterations=3000):
+    """Steady-state gain of a plain Kalman filter run from P = I (independent of the DARE)."""
+    nx = rn.shape[0]
+    c = np.zeros((nx, aa.shape[0]))
+    c[:, :nx] = np.eye(nx)
+    p = np.eye(aa.shape[0])
+    for _ in range(iterations):
+        gain = p @ c.T @ np.linalg.inv(c @ p @ c.T + rn)
+        p_post = (np.eye(aa.shape[0]) - gain @ c) @ p
+        p = aa @ p_post @ aa.T + qn
+    return p @ c.T @ np.linalg.inv(c @ p @ c.T + rn)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7])
+def test_steady_state_gain_equals_plain_kalman_recursion(params, yaw):
+    est = DisturbanceEstimator(params, yaw=yaw)
+    o = est.options
+    ref = kf_recursion_gain(est.aa, o.process_covariance(), o.measurement_covariance())
+    np.testing.assert_allclose(est.gain, ref, rtol=1e-6, atol=1e-9)
+
+
+def test_augmented_model_and_disturbance_matrix(params):
+    a, b = hover_model(params)
+    e = disturbance_matrix(params, params.dt)
+    np.testing.assert_allclose(e[6:9], params.dt / params.m * np.eye(3), rtol=1e-15)
+    assert not e[:6].any() and not e[9:].any()
+    aa, ba = augmented_model(a, b, e)
+    z = np.arange(15.0)
+    u = np.array([0.3, -0.1, 0.2, 0.05])
+    nxt = aa @ z + ba @ u
+    np.testing.assert_allclose(nxt[:12], a @ z[:12] + b @ u + e @ z[12:])
+    np.testing.assert_array_equal(nxt[12:], z[12:])
+    # zoh: equal to integrating a constant force on the continuous model
+    ez = disturbance_matrix(params, params.dt, "zoh")
+    ac, _ = hover_jacobians(params)
+    n = 2000
+    x = np.zeros(12)
+    d = np.array([1.0, -2.0, 0.5])
+    h = params.dt / n
+    for _ in range(n):  # RK4 of x' = Ac x + d/m in the velocity rows
+        def f(y):
+            out = ac @ y
+            out[6:9] += d / params.m
+            return out
+        k1 = f(x); k2 = f(x + h / 2 * k1); k3 = f(x + h / 2 * k2); k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(ez @ d, x, atol=1e-12)
+
+
+def test_undetectable_model_is_reported():
+    aa = np.eye(15)
+    aa[:12, 12:] = 0.0  # d reaches nothing: not detectable, the DARE has no stabilising answer
+    with pytest.raises(Exception):
+        steady_state_gain(aa, np.eye(15) * 1e-4, np.eye(12) * 1e-4)
+
+
+@pytest.mark.parametrize("method", ["euler", "zoh"])
+@pytest.mark.parametrize("yaw", [0.0, 0.9])
+def test_steady_state_target_is_an_equilibrium(params, method, yaw):
+    a, b = hover_model(params, params.dt, method, yaw)
+    e = disturbance_matrix(params, params.dt, method)
+    d = np.array([1.2, -0.7, 0.4])
+    target = np.array([1.0, -2.0, 3.0, yaw])
+    xs, us = steady_state_target(target, d, FeedForward(params, yaw))
+    np.testing.assert_allclose(a @ xs + b @ us + e @ d, xs, atol=1e-12)
+    np.testing.assert_array_equal(xs[[0, 1, 2, 5]], target)
+    assert not xs[6:].any() and not us[1:].any()
+    assert us[0] == pytest.approx(-d[2])
+    # the nonlinear plant at that tilt and thrust: accelerations cancel (to linearisation order)
+    from quad_mpc_ros.core.dynamics import state_derivative
+
+    u = np.array([params.hover_thrust, 0, 0, 0]) + us
+    acc = state_derivative(xs, u, params, d)[6:9]
+    # second order in the tilt (U1 cos phi cos theta vs U1): below 10 % of the force's effect
+    assert np.abs(acc).max() < 0.1 * np.linalg.norm(d) / params.m
+
+
+def test_tilt_of_the_steady_state_is_clipped(params):
+    ff = FeedForward(params)
+    xs, _ = steady_state_target(np.zeros(4), np.array([50.0, -50.0, 0.0]), ff)
+    assert np.abs(xs[3:5]).max() == pytest.approx(0.9 * params.limits.angle_max)
+
+
+def test_non_finite_measurement_skips_update_and_bounds_hold(params):
+    est = DisturbanceEstimator(params)
+    x = hover_state((0.0, 0.0, 0.0))
+    u = np.array([params.hover_thrust, 0, 0, 0])
+    est.update(x, None)
+    for _ in range(5):
+        est.update(x, u + np.array([1.0, 0, 0, 0]))  # more thrust than the hover model says
+    before = est.disturbance
+    assert before[2] < 0  # ... is explained as a downward force: the estimate moved
+    bad = x.copy()
+    bad[7] = math.nan
+    assert np.array_equal(est.update(bad, u), before)
+    assert np.array_equal(est.update(x, np.array([math.inf, 0, 0, 0])), before)
+    assert est.skipped == 2
+    wild = x.copy()
+    wild[6:9] = 1e6
+    for _ in range(3):
+        est.update(wild, u)
+    assert np.all(np.abs(est.disturbance) <= est.options.max_force)
+    assert np.isfinite(est.disturbance).all()
+    est.reset()
+    assert not est.disturbance.any() and est.state is None and est.skipped == 0
+    with pytest.raises(ValidationError):
+        est.update(np.zeros(11), u)
+    with pytest.raises(ValidationError):
+        EstimatorOptions(process_force=0.0)
+
+
+def test_exact_model_constant_wind_estimate_converges_to_true_force():
+    force = np.array([0.8, -0.6, 0.5])
+    sc = Scenario("wind", start=(0.5, -0.5, 0.3), wind=Wind(tuple(force)), steps=200)
+    res = run_scenario(Q, R, sc, options=OFFSET_FREE)
+    d_hat = res.disturbances[-1]
+    # within 5 % of |f|; what remains is the thrust lost to the tilt (U1 (1 - cos phi cos theta),
+    # second order), which the linear hover model attributes to the disturbance
+    assert np.linalg.norm(d_hat - force) <= 0.05 * np.linalg.norm(force)
+    np.testing.assert_allclose(d_hat[:2], force[:2], rtol=0.05)
+    paper = run_scenario(Q, R, sc)
+    assert not paper.disturbances.any()  # paper mode plans with no disturbance
+
+
+def test_estimate_stays_bounded_with_sensor_noise():
+    force = np.array([0.5, 0.3, -0.2])
+    sc = Scenario("noisy", start=(0.0, 0.0, 0.0), wind=Wind(tuple(force)),
+                  noise=SensorNoise(0.02, 0.005, 0.05, 0.02), steps=300, seed=3)
+    res = run_scenario(Q, R, sc, options=OFFSET_FREE)
+    assert not res.diverged
+    d = res.disturbances[100:]
+    assert np.isfinite(d).all()
+    assert np.abs(d).max() < 1.5  # noise of 0.05 m/s on velocity: d̂ jitters, within bounds
+    np.testing.assert_allclose(d.mean(axis=0), force, atol=0.1)
+    assert res.tracking_error[100:].max() < 0.2
+
+
+def test_mpc_reset_restarts_the_estimate():
+    mpc = MPC(q=Q, r=R, options=OFFSET_FREE)
+    x = hover_state((0.0, 0.0, 0.0))
+    u = mpc.solve(x).u
+    x2 = x.copy()
+    x2[8] = 0.05  # rose faster than the model predicts
+    mpc.solve(x2, applied=u)
+    assert mpc.disturbance[2] > 0
+    mpc.reset()
+    assert not mpc.disturbance.any()
+    assert not MPC(q=Q, r=R).disturbance.any() and MPC(q=Q, r=R).estimator is None
