@@ -256,3 +256,136 @@ def test_check_weights_reports_unusable_sets_and_changes_nothing():
     mpc.check_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)  # a usable set passes
     np.testing.assert_array_equal(mpc.gain, k)
     np.testing.assert_array_equal(mpc.q, PAPER_LEARNED.q)
+
+
+# ---- offset-free and references (SPEC 11) ------------------------------------------------------
+from quad_mpc_ros.core.estimator import disturbance_matrix  # noqa: E402
+from quad_mpc_ros.core.reference import Reference  # noqa: E402
+from quad_mpc_ros.core.steady_state import reference_states  # noqa: E402
+
+
+def rollout_cost(mpc: MPC, x0: np.ndarray, ref_states, ref_inputs, d, g: np.ndarray):
+    """eq. 8 on the reference by simulating the linear model (independent of the condensed
+    matrices): X+ = A X + B dU + E d, dU_k = dU_ref,k - Kcl (X_k - X_ref,k) + g_k."""
+    a, b = hover_model(mpc.params, mpc.dt, mpc.options.discretization, mpc._yaw)
+    e = disturbance_matrix(mpc.params, mpc.dt, mpc.options.discretization)
+    x, cost, states = x0.copy(), 0.0, []
+    for k in range(mpc.horizon):
+        err = x - ref_states[k]
+        du = ref_inputs[k] - mpc.gain @ err + g[k]
+        v = du - ref_inputs[k]
+        cost += v @ (mpc.r * v)
+        x = a @ x + b @ du + e @ d
+        states.append(x)
+        err = x - ref_states[k + 1]
+        cost += err @ (mpc.q * err)
+    return cost + err @ mpc.terminal_weight @ err, np.array(states)
+
+
+def circle_reference(n: int, t0: float = 0.0, dt: float = 0.1) -> Reference:
+    from quad_mpc_ros.core.scenarios import TargetSpec
+
+    return TargetSpec("circle", ((0.0, 0.0, 1.0),), radius=1.5, period=10.0).reference(t0, dt, n)
+
+
+@pytest.mark.parametrize("q, r", [(PAPER_LEARNED.q, PAPER_LEARNED.r), (AGGRESSIVE_Q, AGGRESSIVE_R)])
+def test_constant_reference_equals_fixed_target(paper_start, q, r):
+    for x in (paper_start, small_offset_state()):
+        a = MPC(q=q, r=r).solve(x, np.array([0.5, 0.0, 0.2, 0.0]))
+        b = MPC(q=q, r=r).solve(x, Reference.constant([0.5, 0.0, 0.2, 0.0], 30))
+        assert a.method == b.method
+        np.testing.assert_allclose(b.u, a.u, rtol=1e-7, atol=1e-7)
+        np.testing.assert_allclose(b.predicted_states, a.predicted_states, atol=1e-6)
+        assert b.cost == pytest.approx(a.cost, rel=1e-9)
+
+
+def test_zero_disturbance_is_the_paper_step(paper_start):
+    a = MPC().solve(paper_start)
+    b = MPC(options=MpcOptions(offset_free=True)).solve(paper_start)  # first step: d̂ = 0
+    c = MPC().solve(paper_start, disturbance=np.zeros(3))
+    for s in (b, c):
+        assert np.array_equal(s.u, a.u) and s.cost == a.cost
+        assert np.array_equal(s.predicted_states, a.predicted_states)
+
+
+@pytest.mark.parametrize("reference", ["fixed", "circle"])
+def test_offset_step_is_the_optimum_of_the_rolled_out_cost(rng, reference):
+    """Closed-form step with d and a reference: its plan equals the linear model rolled out with
+    its g, and the rolled-out eq. 8 is stationary there (central differences, quadratic)."""
+    mpc = MPC()
+    d = np.array([0.7, -0.4, 0.3])
+    x = hover_state((1.2, 0.3, 0.9))
+    x[6:9] = [0.1, 0.2, 0.0]
+    ref = circle_reference(30) if reference == "circle" else Reference.constant([1, 0, 1, 0], 30)
+    sol = mpc.solve(x, ref, disturbance=d)
+    assert sol.method == "closed_form"
+    np.testing.assert_array_equal(sol.disturbance, d)
+    rs, ri = reference_states(ref, d, mpc._feedforward())
+    cost, states = rollout_cost(mpc, x, rs, ri, d, sol.g)
+    np.testing.assert_allclose(sol.predicted_states, states, atol=1e-9)
+    assert sol.cost == pytest.approx(cost, rel=1e-9)
+    np.testing.assert_allclose(sol.u, mpc.ue + ri[0] - mpc.gain @ (x - rs[0]) + sol.g[0],
+                               atol=1e-12)
+    h = 1e-3
+    for _ in range(6):
+        dirn = rng.standard_normal(sol.g.shape)
+        up = rollout_cost(mpc, x, rs, ri, d, sol.g + h * dirn)[0]
+        down = rollout_cost(mpc, x, rs, ri, d, sol.g - h * dirn)[0]
+        assert abs(up - down) / (2 * h) < 1e-6 * max(1.0, cost)
+        assert up > cost and down > cost
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_qp_bounds_hold_on_absolute_states_with_offsets(paper_start, solver, params):
+    mpc = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R, options=MpcOptions(solver=solver))
+    d = np.array([4.0, -3.0, -6.0])  # tilt of the steady state ~0.2 rad, thrust offset +6 N
+    sol = mpc.solve(paper_start, np.zeros(3), disturbance=d)
+    assert sol.method == "qp"
+    lim = params.limits
+    tol = 2e-3
+    assert np.abs(sol.predicted_states[1:, 3:5]).max() <= lim.angle_max + tol
+    assert np.abs(sol.predicted_states[1:, 9:12]).max() <= lim.rate_max + tol
+    u1 = sol.predicted_inputs[:, 0]
+    assert u1.min() >= lim.u1_min - tol and u1.max() <= lim.u1_max + tol
+    # the bounds are on the absolute angles: the plan uses the tilt budget asymmetrically
+    free = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R, options=MpcOptions(solver=solver))
+    plain = free.solve(paper_start)
+    assert np.abs(plain.predicted_states[:, 3:5] - sol.predicted_states[:, 3:5]).max() > 1e-2
+    ref = circle_reference(30)
+    sol2 = mpc.solve(paper_start, ref, disturbance=d)
+    assert sol2.method == "qp" and np.isfinite(sol2.u).all()
+    assert np.abs(sol2.predicted_states[1:, 3:5]).max() <= lim.angle_max + tol
+
+
+def test_offset_fallback_is_the_law_around_the_reference(paper_start, params):
+    mpc = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R,
+              options=MpcOptions(solver="osqp", qp=QpSettings(max_iter=1)))
+    d = np.array([1.0, 0.0, -2.0])
+    sol = mpc.solve(paper_start, np.zeros(3), disturbance=d)
+    assert sol.fallback and np.isfinite(sol.u).all()
+    assert params.limits.u1_min <= sol.u[0] <= params.limits.u1_max
+
+
+def test_reference_checks(paper_start):
+    mpc = MPC()
+    with pytest.raises(ValueError, match="horizon"):
+        mpc.solve(paper_start, Reference.constant(np.zeros(3), 10))
+    longer = mpc.solve(paper_start, circle_reference(40))
+    again = MPC().solve(paper_start, circle_reference(30))
+    np.testing.assert_array_equal(longer.u, again.u)
+    with pytest.raises(ValueError, match="disturbance"):
+        mpc.solve(paper_start, disturbance=np.array([np.nan, 0, 0]))
+
+
+def test_prediction_matrices_reuse_powers_of_phi(params):
+    from quad_mpc_ros.core.mpc import offset_maps, prediction_matrices
+
+    mpc = MPC()
+    prob = mpc._prob
+    phi = prob.a - prob.b @ prob.k
+    pred = prediction_matrices(phi, prob.b, prob.k, 30)
+    np.testing.assert_array_equal(pred.sg, prob.sg)
+    np.testing.assert_allclose(pred.phi_pow[7], np.linalg.matrix_power(phi, 7), atol=1e-12)
+    om = offset_maps(prob.pred, prob.cost_parts, prob.rows, 30)
+    # sg = sc blockdiag(B): the affine maps and the perturbation maps agree
+    np.testing.assert_allclose(om.sc @ np.kron(np.eye(30), prob.b), prob.sg, atol=1e-12)
