@@ -98,3 +98,89 @@ def test_bad_arguments():
         run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, target=[0, 0])
     with pytest.raises(ValueError, match="q must"):
         run_episode(-PAPER_LEARNED.q, PAPER_LEARNED.r)
+
+
+# ---- offset-free tracking (SPEC 11, issue 10) --------------------------------------------------
+from quad_mpc_ros.core.mpc import MpcOptions  # noqa: E402
+from quad_mpc_ros.core.scenarios import Mismatch, Scenario, TargetSpec, Wind, run_scenario  # noqa: E402
+
+OFFSET_FREE = MpcOptions(offset_free=True)
+NEAR_START = (0.5, -0.5, 0.5)  # m from the target at the origin
+SETTLE_STEPS = 200  # 20 s
+
+
+def steady_error(res) -> float:
+    """Largest position error (m) from t = 20 s to the end of the episode."""
+    assert not res.diverged
+    return float(res.tracking_error[SETTLE_STEPS - 1:].max())
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_constant_wind_has_no_steady_offset(axis):
+    force = np.zeros(3)
+    force[axis] = 1.0
+    sc = Scenario("wind", start=NEAR_START, wind=Wind(tuple(force)), steps=250)
+    assert steady_error(run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc,
+                                     options=OFFSET_FREE)) < 0.01
+    assert steady_error(run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc)) > 0.5  # paper mode
+
+
+@pytest.mark.parametrize("mismatch", [
+    Mismatch(mass_scale=1.2), Mismatch(mass_scale=0.8), Mismatch(inertia_scale=1.2),
+    Mismatch(inertia_scale=0.8), Mismatch(drag_scale=0.5), Mismatch(drag_scale=1.5),
+], ids=lambda m: f"m{m.mass_scale}-i{m.inertia_scale}-d{m.drag_scale}")
+def test_model_mismatch_has_no_steady_offset(mismatch):
+    sc = Scenario("mismatch", start=NEAR_START, mismatch=mismatch, steps=250)
+    assert steady_error(run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc,
+                                     options=OFFSET_FREE)) < 0.01
+
+
+def test_mass_mismatch_offsets_the_paper_mode():
+    sc = Scenario("mismatch", start=NEAR_START, mismatch=Mismatch(mass_scale=0.8), steps=250)
+    assert steady_error(run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc)) > 0.5
+
+
+CIRCLE = TargetSpec("circle", ((0.0, 0.0, 1.0),), radius=1.5, period=15.0)
+
+
+def circle_rms(res) -> float:
+    """RMS position error (m) over the last 10 s."""
+    assert not res.diverged
+    return float(np.sqrt(np.mean(res.tracking_error[-100:] ** 2)))
+
+
+@pytest.mark.parametrize("effects, limit", [
+    ({}, 0.05),
+    ({"wind": Wind((0.8, -0.5, 0.25)), "mismatch": Mismatch(1.2, 1.2, 1.5)}, 0.10),
+    ({"wind": Wind((1.0, 1.0, 0.25)), "mismatch": Mismatch(0.8, 0.8, 0.5)}, 0.10),
+], ids=["clean", "wind-heavy", "wind-light"])
+def test_circle_reference_is_tracked(effects, limit):
+    sc = Scenario("circle", start=(1.5, 0.0, 1.0), target=CIRCLE, steps=300, **effects)
+    res = run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc, options=OFFSET_FREE)
+    assert circle_rms(res) <= limit
+    if effects:
+        assert circle_rms(run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc)) > 0.5
+
+
+def test_circle_preview_beats_the_current_setpoint_held():
+    """The reference over the horizon (with feed-forward) tracks better than the target of the
+    current instant held over the horizon (preview=False, the behaviour before references)."""
+    sc = Scenario("circle", start=(1.5, 0.0, 1.0), target=CIRCLE, steps=300)
+    kw = sc.episode_kwargs()
+    held = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, preview=False, **kw)
+    kw.pop("reference")
+    sampled = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, **kw)  # callable sampled, no ff
+    full = run_scenario(PAPER_LEARNED.q, PAPER_LEARNED.r, sc)
+    assert circle_rms(full) < circle_rms(sampled) < circle_rms(held)
+
+
+def test_paper_mode_is_unchanged(learned):
+    # the paper's figure (README): paper-learned weights, 150 steps, no offset-free
+    assert repr(learned.cost) == "1764.9248441797465"
+    assert not learned.disturbances.any()
+
+
+def test_offset_free_paper_scenario_costs_within_5_percent(learned):
+    res = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, options=OFFSET_FREE)
+    assert abs(res.cost - learned.cost) <= 0.05 * learned.cost
+    assert res.cost != learned.cost  # the estimator did run
