@@ -124,3 +124,38 @@ def test_robustness_command_bad_input(tmp_path):
                      "--out", str(tmp_path)]) == 1
     assert cli_main(["robustness", "--weights", "paper-learned", "paper-learned",
                      "--scenarios", "smoke", "--out", str(tmp_path)]) == 1
+
+
+# ---- offset-free (issue 10) ---------------------------------------------------------------------
+def test_offset_free_holds_where_the_paper_mode_does_not():
+    from quad_mpc_ros.core.mpc import MpcOptions
+    from quad_mpc_ros.core.scenarios import Mismatch, Scenario, Wind
+
+    scs = [Scenario("wind", start=(0.3, 0.0, 0.0), wind=Wind((1.0, -0.5, 0.2))),
+           Scenario("heavy", start=(0.0, 0.3, 0.0), mismatch=Mismatch(mass_scale=1.1))]
+    paper = evaluate_weights(PAPER_LEARNED, scs)
+    free = evaluate_weights(PAPER_LEARNED, scs, options=MpcOptions(offset_free=True))
+    assert [r.success for r in paper] == [False, False]
+    assert [r.success for r in free] == [True, True]
+    assert all(r.final_error < 0.02 for r in free)
+
+
+@pytest.mark.parametrize("flag", ["--offset-free", "--no-offset-free"])
+def test_robustness_command_scenarios_file_and_mode(tmp_path, flag):
+    import yaml
+
+    path = tmp_path / "suites.yaml"
+    path.write_text(yaml.safe_dump({"suites": {"gusty": {"scenarios": [
+        {"name": "g1", "start": [0.3, 0.0, 0.0], "wind": {"force": [1.0, 0.0, 0.0]}},
+    ]}}}))
+    out = tmp_path / "rob"
+    assert cli_main(["robustness", "--weights", "paper-learned", "--scenarios", "gusty",
+                     "--scenarios-file", str(path), flag, "--out", str(out),
+                     "--no-plots"]) == 0
+    doc = json.loads((out / "robustness.json").read_text())
+    assert doc["offset_free"] is (flag == "--offset-free")
+    assert [e["scenario"] for e in doc["episodes"]] == ["g1"]
+    assert doc["episodes"][0]["success"] is (flag == "--offset-free")
+    assert doc["summary"][0]["success_rate"] == (1.0 if flag == "--offset-free" else 0.0)
+    assert cli_main(["robustness", "--weights", "paper-learned", "--scenarios", "nope",
+                     "--scenarios-file", str(path), "--out", str(out)]) == 1

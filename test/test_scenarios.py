@@ -249,3 +249,92 @@ def test_tune_over_scenarios_uses_batch_cost(tmp_path):
     want = scenario_batch_cost(np.array(summary["learned_q"]), np.array(summary["learned_r"]),
                                load_suite("smoke"))
     assert summary["learned_cost"] == pytest.approx(want, rel=1e-9)
+
+
+# ---- references and offset-free (issue 10) -----------------------------------------------------
+from quad_mpc_ros.core.mpc import MpcOptions  # noqa: E402
+
+
+def test_target_reference_samples_the_target_with_circle_feed_forward():
+    c = TargetSpec("circle", ((1.0, -1.0, 2.0),), radius=1.5, period=8.0, yaw=0.3)
+    ref = c.reference(2.0, 0.1, 30)
+    for k in (0, 7, 30):
+        np.testing.assert_allclose(ref.target(k), c.at(2.0 + 0.1 * k), atol=1e-12)
+    h = 1e-5  # velocity and acceleration against central differences of TargetSpec.at
+    for k in (0, 13):
+        t = 2.0 + 0.1 * k
+        vel = (c.at(t + h)[:3] - c.at(t - h)[:3]) / (2 * h)
+        acc = (c.at(t + h)[:3] - 2 * c.at(t)[:3] + c.at(t - h)[:3]) / h**2
+        np.testing.assert_allclose(ref.velocities[k], vel, atol=1e-6)
+        np.testing.assert_allclose(ref.accelerations[k], acc, atol=1e-3)
+    w = TargetSpec("waypoints", ((0, 0, 0), (1, 1, 1)), dwell=1.0)
+    ref = w.reference(0.5, 0.1, 10)
+    assert ref.velocities is None
+    np.testing.assert_allclose(ref.positions[:5], 0.0)
+    np.testing.assert_allclose(ref.positions[5:], 1.0)  # the step at t = 1 s is previewed
+
+
+def test_episode_kwargs_pass_moving_targets_as_reference():
+    fixed = paper_scenario().episode_kwargs()
+    assert fixed["reference"] is None
+    circ = Scenario("c", target=TargetSpec("circle", ((0, 0, 1),), radius=1.0))
+    assert circ.episode_kwargs()["reference"] == circ.target.reference
+
+
+def test_batch_evaluator_keeps_its_options_through_pickling():
+    scs = [Scenario("w", start=(0.5, 0.0, 0.0), wind=Wind((1.0, 0.0, 0.0)), steps=60)]
+    of = MpcOptions(offset_free=True)
+    ev = ScenarioBatchEvaluator(scs, options=of)
+    clone = pickle.loads(pickle.dumps(ev))
+    assert clone.options == of
+    want = scenario_batch_cost(Q, R, scs, options=of)
+    assert clone(Q, R) == pytest.approx(want, rel=1e-12)
+    assert want != pytest.approx(scenario_batch_cost(Q, R, scs), rel=1e-3)
+
+
+def _suites_file(tmp_path) -> str:
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml.safe_dump({"suites": {"windy": {"scenarios": [
+        {"name": "w1", "start": [0.5, 0.0, 0.0], "wind": {"force": [1.0, 0.0, 0.0]},
+         "steps": 40},
+        {"name": "w2", "start": [0.0, 0.5, 0.0], "wind": {"force": [0.0, -1.0, 0.0]},
+         "steps": 40},
+    ]}}}))
+    return str(path)
+
+
+@pytest.mark.parametrize("offset_free", [True, False])
+def test_tune_with_scenarios_file_and_offset_free(tmp_path, offset_free):
+    out = tmp_path / "tune"
+    flag = "--offset-free" if offset_free else "--no-offset-free"
+    assert cli_main(["tune", "--scenarios", "windy", "--scenarios-file", _suites_file(tmp_path),
+                     flag, "--max-iterations", "2", "--out", str(out), "--quiet",
+                     "--no-plots"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["metadata"]["scenarios"] == "windy"
+    assert summary["metadata"].get("offset_free", False) is offset_free
+    want = scenario_batch_cost(np.array(summary["learned_q"]), np.array(summary["learned_r"]),
+                               load_suite("windy", _suites_file(tmp_path)),
+                               options=MpcOptions(offset_free=offset_free))
+    assert summary["learned_cost"] == pytest.approx(want, rel=1e-9)
+
+
+def test_scenarios_file_needs_a_suite_name(tmp_path):
+    assert cli_main(["tune", "--scenarios-file", _suites_file(tmp_path), "--out",
+                     str(tmp_path / "t"), "--quiet", "--no-plots"]) == 1
+    assert cli_main(["tuners", "--scenarios-file", _suites_file(tmp_path), "--out",
+                     str(tmp_path / "u")]) == 1
+
+
+def test_tuners_with_scenarios_file(tmp_path):
+    out = tmp_path / "tuners"
+    assert cli_main(["tuners", "--scenarios", "windy", "--scenarios-file",
+                     _suites_file(tmp_path), "--tuners", "random", "--budget", "2", "--seeds",
+                     "1", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    doc = json.loads((out / "tuners.json").read_text())
+    assert doc["offset_free"] is True and doc["scenarios"] == "windy"
+    run = doc["runs"][0]
+    want = scenario_batch_cost(np.array(run["best_q"]), np.array(run["best_r"]),
+                               load_suite("windy", _suites_file(tmp_path)),
+                               options=MpcOptions(offset_free=True))
+    assert run["best_cost"] == pytest.approx(want, rel=1e-9)

@@ -86,10 +86,10 @@ def register(subparsers) -> None:
         help="a suites file in config/scenarios.yaml format, with --scenarios NAME",
     )
     p.add_argument(
-        "--offset-free", action=argparse.BooleanOptionalAction, default=None,
-        help="offset-free MPC (SPEC 11); default: on with --scenarios (suites have wind and "
-        "mismatch), off on the paper scenario (the paper's method, reproduces eq. 20). "
-        "Recorded in the checkpoint (metadata offset_free) when on",
+        "--offset-free", action=argparse.BooleanOptionalAction, default=False,
+        help="tune the offset-free MPC (SPEC 11) on the paper scenario or --scenarios; default "
+        "off: the paper's method (as the paper learned eq. 20), and runs started before this "
+        "option resume unchanged. Recorded in the checkpoint (metadata offset_free) when on",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     # Hidden, for tests and measurements of the loop itself: a cheap synthetic cost.
@@ -201,9 +201,7 @@ def run(args: argparse.Namespace) -> int:
     suites_file = getattr(args, "scenarios_file", None)
     if suites_file is not None and not suite:
         raise ValueError("--scenarios-file needs --scenarios NAME (the suite in that file)")
-    offset_free = getattr(args, "offset_free", None)
-    if offset_free is None:
-        offset_free = bool(suite)
+    offset_free = bool(getattr(args, "offset_free", False))
     options = MpcOptions(offset_free=bool(offset_free))
     of_meta = {"offset_free": True} if offset_free else {}  # paper-mode checkpoints unchanged
     if suite:
