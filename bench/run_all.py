@@ -26,7 +26,7 @@ sys.path.insert(0, str(HERE))
 
 from _common import machine_info  # noqa: E402
 
-BENCHES = ("mpc", "episode", "tuning", "ros")
+BENCHES = ("mpc", "episode", "tuning", "ros", "estimator")
 
 #: (label, target text, predicate on the value or None)
 TARGETS = {
@@ -37,6 +37,7 @@ TARGETS = {
     "fala": ("<= 60 s", lambda v: v <= 60.0),
     "rtf": (">= 50x", lambda v: v >= 50.0),
     "latency": ("<= 3 ms", lambda v: v <= 3.0),
+    "estimator": ("<= 30 us", lambda v: v <= 30.0),
 }
 
 
@@ -125,6 +126,12 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
                 bk["osqp_over_daqp"], "x", None, "{:.2f}")
     elif tu:
         rows.append(("FALA run", "n/a: " + tu.get("reason", ""), TARGETS["fala"][0], ""))
+    es = results.get("estimator") or {}
+    if es:
+        add("estimator + steady-state target per step p50", _get(es, "estimator_steady_state",
+                                                                   "p50_us"), " us", "estimator")
+        for k in ("mpc_solve_paper", "mpc_solve_offset_free", "mpc_solve_reference"):
+            add(f"{k} p50 (same states)", _get(es, k, "p50_us"), " us")
     ros = results.get("ros") or {}
     for variant, r in (ros.get("variants") or {}).items():
         if r.get("available"):
@@ -192,6 +199,9 @@ def main(argv: list[str] | None = None) -> int:
         elif name == "ros":
             import bench_ros
             results["ros"] = bench_ros.run(args.quick)
+        elif name == "estimator":
+            import bench_estimator
+            results["estimator"] = bench_estimator.run(args.quick)
         print(f"[bench] {name} done in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
