@@ -50,14 +50,17 @@ class EstimatorOptions:
     Defaults: measurement noise at the level of the scenario generator's largest sensor noise
     (config/scenarios.yaml ``noise_max``); process noise small on positions and angles (the
     linear model integrates them exactly) and larger on velocities (drag, thrust and tilt
-    nonlinearity); a force random walk of 0.05 N per step, which lets d̂ settle in ~2-3 s.
+    nonlinearity); a force random walk of 0.2 N per step (d̂ settles in about 1 s). Chosen on
+    40 generated train-split scenarios (paper-learned weights): 0.05 / 0.2 / 0.5 N gave
+    67.5 / 70 / 72.5 % success, but 0.5 N tracks a clean circle worse (5.8 cm RMS, issue 10
+    asks <= 5 cm) and jitters more under sensor noise.
     """
 
     process_position: float = 1e-3
     process_angle: float = 1e-3
     process_velocity: float = 1e-2
     process_rate: float = 1e-2
-    process_force: float = 0.05
+    process_force: float = 0.2
     meas_position: float = 0.02
     meas_angle: float = 0.005
     meas_velocity: float = 0.05
