@@ -69,3 +69,17 @@ def test_episode_and_tuning_structure(quick_results):
     tu = results["tuning"]
     assert tu["available"] and tu["iterations"] == tu["max_iterations"] == 5
     assert 1 <= tu["episodes_flown"] <= tu["iterations"] + 1
+
+
+def test_estimator_benchmark_structure(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(RUN_ALL), "--quick", "--out", str(tmp_path), "--only", "estimator"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    es = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["estimator"]
+    for key in ("estimator_steady_state", "mpc_solve_paper", "mpc_solve_offset_free",
+                "mpc_solve_reference"):
+        assert _is_stats(es[key]) and es[key]["n"] == es["steps"]
+    md = (tmp_path / "RESULTS.md").read_text(encoding="utf-8")
+    assert "estimator + steady-state target per step p50" in md
