@@ -9,7 +9,9 @@ Weights are names (``paper-learned``, ``trial-and-error``) or ROS parameter YAML
 their file stem, or by their path when two stems collide). For each
 weight set and scenario (:mod:`quad_mpc_ros.core.robustness`): eq. 14 cost, success (reaches and
 holds within --radius m of the target for the last --hold-time s), max angle, operating-limit
-violations on the true plant, solver fallbacks. Writes in ``--out``: ``robustness.md`` and
+violations on the true plant, solver fallbacks. The MPC runs offset-free by default
+(``--no-offset-free``: the paper's method); ``--scenarios-file FILE.yaml`` reads the suite
+from your own file in the ``config/scenarios.yaml`` format. Writes in ``--out``: ``robustness.md`` and
 ``robustness.json`` (summary per weight set + every episode), ``episodes.csv`` and
 ``robustness.png`` (box plots of cost and max angle per weight set).
 """

@@ -7,7 +7,8 @@ Example::
 
 Each tuner (:mod:`quad_mpc_ros.core.tuners`) gets the same evaluator, budget B (evaluations of a
 weight set) and seeds 0..S-1. Default evaluator: the paper's single scenario (eq. 14 cost);
-``--scenarios NAME``: the mean eq. 14 cost over that suite of ``config/scenarios.yaml``.
+``--scenarios NAME``: the mean eq. 14 cost over that suite of ``config/scenarios.yaml`` (or of
+``--scenarios-file FILE.yaml``), flown offset-free unless ``--no-offset-free``.
 Writes in ``--out``: ``tuners.md`` and ``tuners.json`` (best cost after B/10, B/2, B, mean ± sd
 over seeds, wall time; JSON also holds every run's trace and best weights), ``traces.csv``
 and ``tuners.png`` (best cost so far vs evaluations, mean over seeds with min-max band).
