@@ -55,7 +55,7 @@ def test_report_reproduces_episode_cost_and_figures(flight_log, tmp_path):
     assert summary["final_position_error_m"] == pytest.approx(res.tracking_error[-1], rel=1e-9)
     assert summary["max_stage_cost"] == pytest.approx(res.stage_costs.max())
     assert summary["duration_s"] == pytest.approx(4.0)
-    from quad_mpc_ros.commands.report import read_flight
+    from quad_mpc_ros.mcap_io.flight import read_flight
     from quad_mpc_ros.mcap_io.reader import open_log
 
     flight = read_flight(open_log(path))

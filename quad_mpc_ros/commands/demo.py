@@ -156,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ..core.episode import PAPER_START, run_episode
     from ..core.weights import TRIAL_AND_ERROR, resolve_weights
-    from . import bringup
+    from ..suite import NODE_MODULES, NodeSuite, child_env, node_argv
+    from ..suite_plan import config_files
 
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
@@ -164,13 +165,13 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env = bringup.child_env()
-    record = not args.no_record and importlib.util.find_spec(bringup.NODE_MODULES["recorder"]) is not None
+    env = child_env()
+    record = not args.no_record and importlib.util.find_spec(NODE_MODULES["recorder"]) is not None
     mcap = out / "flight.mcap"
     if record and mcap.exists():
         mcap.unlink()
     t_start = time.perf_counter()
-    suite = bringup.NodeSuite(env=env, log_dir=out / "logs", stop_timeout=5.0)
+    suite = NodeSuite(env=env, log_dir=out / "logs", stop_timeout=5.0)
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -186,13 +187,13 @@ def run(args: argparse.Namespace) -> int:
     failed = None
     try:
         if record:
-            suite.start("recorder", bringup.node_argv("recorder", (), {"output": str(mcap)}))
-        plant_files = bringup.config_files("plant")
-        suite.start("plant", bringup.node_argv(
+            suite.start("recorder", node_argv("recorder", (), {"output": str(mcap)}))
+        plant_files = config_files("plant")
+        suite.start("plant", node_argv(
             "plant", plant_files, {"mode": "lockstep", "autostart": False, "max_steps": args.steps,
                                   # MPC + monitor (+ recorder): none may miss step 0
                                   "min_subscribers": 3 if record else 2}))
-        suite.start("mpc", bringup.node_argv("mpc", bringup.config_files("mpc"), {
+        suite.start("mpc", node_argv("mpc", config_files("mpc"), {
             "q_weights": [float(v) for v in ws.q], "r_weights": [float(v) for v in ws.r]}))
         _spin_until(executor, lambda: monitor.connected(record), args.timeout, "the nodes to connect", suite)
         t0 = time.perf_counter()
@@ -227,13 +228,14 @@ def run(args: argparse.Namespace) -> int:
         return 1
     bad = {k: v for k, v in codes.items() if v != 0}
 
+    from ..core.tracking import episode_cost, position_error
     from ..nodes import common
 
     stamps = sorted(monitor.odom)[: args.steps + 1]
     states = np.array([common.odometry_to_state(monitor.odom[s]) for s in stamps])
     tgt = np.zeros(3)
-    err = np.linalg.norm(states[1:, 0:3] - tgt, axis=1)
-    cost = float(np.sum(err**2))  # eq. 14
+    err = np.array([position_error(x, tgt) for x in states[1:]])
+    cost = episode_cost(err)  # eq. 14
     times = np.array(stamps, dtype=float) * 1e-9
     latency = [monitor.cmd_time[s] - monitor.odom_time[s] for s in stamps[:-1] if s in monitor.cmd_time]
     stage = np.array([float(monitor.status[s]["stage_cost"]) for s in stamps[:-1]])

@@ -1,0 +1,182 @@
+"""What a bring-up starts: nodes, parameter files, overrides, namespace and remaps (no ROS import).
+
+The one place the node suite is configured; ``quad-mpc bringup`` (processes, :mod:`.suite`) and
+``launch/quad_mpc.launch.py`` (``ros2 launch``) both start exactly :func:`plan_suite`'s nodes,
+so the two cannot drift apart.
+
+Rules:
+
+- every node gets the package's parameter file (``config/<node>.yaml``), then the extra files,
+  then the overrides below;
+- a namespaced vehicle's nodes all get the per-vehicle clock remap ``/clock -> /<ns>/clock``
+  (:func:`quad_mpc_ros.names.clock_remap`): the lockstep plant publishes the relative ``clock``
+  topic, so two vehicles in one domain each keep their own monotonic time;
+- realtime mode turns ``use_sim_time`` off for the MPC and the tuner;
+- lockstep: the plant holds each step until ``odom`` has ``min_subscribers`` matched
+  subscribers (MPC, tuner, recorder: every one started here), so none misses step 0;
+- ``tune``: the plant pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
+  exits when finished (``shutdown_on_finish``), writes into ``tune_out`` (default: the
+  per-namespace folder of :func:`default_tune_out`) and, with ``resume``, continues the run
+  there.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from . import names
+from .core.errors import ConfigError
+from .suite import NODE_NAMES, node_argv
+
+DEFAULT_TUNE_OUT = "runs/tune_ros"
+MODES = ("lockstep", "realtime")
+
+
+def default_tune_out(namespace: str = "", base: str = DEFAULT_TUNE_OUT) -> str:
+    """The tuner's default output folder: ``base`` in the root namespace, ``base/<ns>`` for a
+    namespaced vehicle (``/fleet/uav1`` -> ``base/fleet/uav1``), so two tuners never share one."""
+    ns = namespace.strip("/")
+    return base if not ns else str(Path(base, *ns.split("/")))
+
+
+def config_files(node: str, extra: Sequence[str | os.PathLike] = ()) -> list[str]:
+    """The package's parameter file of ``node`` followed by ``extra`` files.
+
+    Raises FileNotFoundError naming a missing file."""
+    from .resources import config_path
+
+    files = [str(config_path(f"{node}.yaml"))]
+    for f in extra:
+        if not Path(f).is_file():
+            raise FileNotFoundError(f"parameter file not found: {f}")
+        files.append(str(f))
+    return files
+
+
+def parameter_from_files(files: Sequence[str], node_name: str, name: str, default: Any) -> Any:
+    """The value parameter ``name`` of ``node_name`` gets from ``files`` (later files win)."""
+    import yaml
+
+    value = default
+    for f in files:
+        with open(f) as fh:
+            doc = yaml.safe_load(fh) or {}
+        for key in ("/**", f"/**/{node_name}", node_name, f"/{node_name}"):
+            section = doc.get(key)
+            if isinstance(section, dict):
+                params = section.get("ros__parameters") or {}
+                if name in params:
+                    value = params[name]
+    return value
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node to start: ``node`` is a key of :data:`quad_mpc_ros.suite.NODE_MODULES`."""
+
+    node: str
+    namespace: str = ""
+    files: tuple[str, ...] = ()
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    remaps: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def node_name(self) -> str:
+        """The ROS node name (``quad_plant`` ...)."""
+        return NODE_NAMES[self.node]
+
+    @property
+    def executable(self) -> str:
+        """The package's executable (``plant_node`` ...)."""
+        return f"{self.node}_node"
+
+    def ros_args(self) -> list[str]:
+        """The remaps as ROS arguments (``-r from:=to`` ...)."""
+        out: list[str] = []
+        for src, dst in self.remaps:
+            out += ["-r", f"{src}:={dst}"]
+        return out
+
+    def argv(self) -> list[str]:
+        """Command line of the node process (:func:`quad_mpc_ros.suite.node_argv`)."""
+        return node_argv(self.node, self.files, dict(self.overrides), self.namespace, self.ros_args())
+
+
+@dataclass(frozen=True)
+class BringupOptions:
+    """What to start (the ``quad-mpc bringup`` options / the launch file's arguments)."""
+
+    namespace: str = ""
+    mode: str | None = None  # None: config/plant.yaml's (lockstep)
+    tune: bool = False
+    record: str | None = None
+    weights: str | None = None
+    tune_out: str | None = None
+    resume: bool = False
+    plant_params: tuple[str, ...] = ()
+    mpc_params: tuple[str, ...] = ()
+    tuner_params: tuple[str, ...] = ()
+
+
+def _remaps(namespace: str) -> tuple[tuple[str, str], ...]:
+    """The clock remap of :func:`names.clock_remap` as (from, to) pairs."""
+    args = names.clock_remap(namespace)
+    return tuple(tuple(a.split(":=", 1)) for a in args[1::2])  # type: ignore[misc]
+
+
+def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
+    """The nodes ``opts`` asks for, in start order (recorder first, then plant, MPC, tuner).
+
+    Raises ConfigError for inconsistent options and FileNotFoundError for a missing file."""
+    ns = opts.namespace.strip("/")
+    remaps = _remaps(ns)
+    if opts.resume and not opts.tune:
+        raise ConfigError("--resume continues a tuning run: it needs --tune")
+    plant_files = config_files("plant", opts.plant_params)
+    mode = opts.mode or parameter_from_files(plant_files, names.PLANT_NODE, "mode", "lockstep")
+    if mode not in MODES:
+        raise ConfigError(f"mode must be one of {MODES}, got {mode!r}")
+    if opts.tune and mode != "lockstep":
+        raise ConfigError("--tune needs the plant in lockstep mode")
+    sim = {"use_sim_time": False} if mode == "realtime" else {}
+    plant_over: dict[str, Any] = {} if opts.mode is None else {"mode": opts.mode}
+    mpc_over: dict[str, Any] = dict(sim)
+    if opts.weights:
+        from .core.weights import resolve_weights
+
+        ws = resolve_weights(opts.weights)
+        mpc_over.update(q_weights=[float(v) for v in ws.q], r_weights=[float(v) for v in ws.r])
+    out: list[NodeLaunch] = []
+    if opts.record:
+        out.append(NodeLaunch("recorder", ns, (), {"output": str(opts.record)}, remaps))
+    tuner = None
+    if opts.tune:
+        tuner_files = config_files("tuner", opts.tuner_params)
+        tuner_over: dict[str, Any] = dict(sim, shutdown_on_finish=True)
+        if opts.tune_out:
+            tuner_over["out_dir"] = str(opts.tune_out)
+        if opts.resume:
+            tuner_over["resume"] = True
+        steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", 150)
+        plant_over["max_steps"] = int(steps)
+        tuner = NodeLaunch("tuner", ns, tuple(tuner_files), tuner_over, remaps)
+    if mode == "lockstep":
+        # the first steps wait for every odom subscriber started here: MPC, tuner, recorder
+        plant_over["min_subscribers"] = 1 + bool(opts.tune) + bool(opts.record)
+    out.append(NodeLaunch("plant", ns, tuple(plant_files), plant_over, remaps))
+    out.append(NodeLaunch("mpc", ns, tuple(config_files("mpc", opts.mpc_params)), mpc_over, remaps))
+    if tuner is not None:
+        out.append(tuner)
+    return out
+
+
+def tuner_out_dir(plan: Sequence[NodeLaunch]) -> str | None:
+    """Where the plan's tuner writes (override, else parameter files, else the per-namespace
+    default), or None without a tuner."""
+    for n in plan:
+        if n.node == "tuner":
+            out = n.overrides.get("out_dir") or parameter_from_files(n.files, n.node_name, "out_dir", "")
+            return str(out) if out else default_tune_out(n.namespace)
+    return None
