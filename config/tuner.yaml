@@ -2,7 +2,9 @@
 /**/fala_tuner:
   ros__parameters:
     use_sim_time: true
-    out_dir: runs/tune_ros       # history.csv, checkpoint.json, learned_weights.yaml, summary.json
+    out_dir: ""                  # '' = runs/tune_ros, or runs/tune_ros/<ns> in a namespace:
+                                 # history.csv, probabilities.csv, checkpoint.json,
+                                 # learned_weights.yaml, summary.json (+ figures)
     seed: 0
     max_iterations: 20000
     episode_steps: 150           # Nt (SPEC 7)
@@ -10,6 +12,7 @@
     autostart: true              # false: wait for fala/start
     resume: false                # continue the run in out_dir
     overwrite: false             # start afresh over a run in out_dir
+    plots: true                  # fig2_probabilities.png, cost_per_iteration.png (as quad-mpc tune)
     service_timeout: 5.0         # s per service call (MPC set_parameters, plant reset)
     episode_timeout: 60.0        # wall s per episode
     max_attempts: 3              # attempts per episode before the run fails

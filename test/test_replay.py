@@ -93,6 +93,33 @@ def test_replay_delivers_every_message_in_order_with_remap(ros, tmp_path):
     assert "replay finished: 100 messages published" in replay.output()
 
 
+def test_replay_by_default_waits_for_its_subscribers_and_loses_nothing(ros, tmp_path):
+    # issue 11: without the wait, replay published before the subscribers had connected
+    log = tmp_path / "log.mcap"
+    sent = write_log(log, rounds=40)
+    node = ros.node("late_listener")
+    got = subscribe_raw(node, dict(TYPES))
+    replay = ros.start_node("replay_node", str(log), "--rate", "50")  # no wait parameter given
+    ros.spin_until(lambda: not replay.running(), 30, "replay to finish", on_timeout=replay.output)
+    assert replay.wait() == 0, replay.output()
+    ros.spin_until(lambda: sum(map(len, got.values())) == sum(map(len, sent.values())), 10,
+                   "all messages delivered", on_timeout=replay.output)
+    for topic, type_name in TYPES.items():
+        assert decode_all(got[topic], type_name) == decode_all(sent[topic], type_name), topic
+    assert "starting without" not in replay.output()
+
+
+def test_replay_wait_gives_up_after_the_timeout_or_is_turned_off(ros, tmp_path):
+    log = tmp_path / "log.mcap"
+    write_log(log, rounds=2)
+    nobody = ros.start_node("replay_node", str(log), params={"wait_timeout": 0.5})
+    assert nobody.wait(30) == 0, nobody.output()
+    assert "starting without 1 subscriber(s)" in nobody.output()
+    off = ros.start_node("replay_node", str(log), params={"wait_for_subscribers": 0})
+    assert off.wait(30) == 0, off.output()
+    assert "starting without" not in off.output() and "replay finished" in off.output()
+
+
 def test_topic_selection_and_clock_from_log(ros, tmp_path):
     """Parameter file: only /odom, /clock published from the log's time, recorded /clock dropped."""
     from builtin_interfaces.msg import Time

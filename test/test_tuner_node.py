@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
 
 import numpy as np
 import pytest
@@ -68,6 +69,8 @@ def test_tuning_through_ros_equals_offline_and_applies_weights(graph, tmp_path):
 
     for name in (HISTORY_FILE, PROBABILITIES_FILE, CHECKPOINT_FILE, LEARNED_FILE, SUMMARY_FILE):
         assert (out / name).is_file(), name
+    for fig in ("fig2_probabilities.png", "cost_per_iteration.png"):  # as quad-mpc tune writes
+        assert (out / fig).stat().st_size > 1000, fig
     summary = json.loads((out / SUMMARY_FILE).read_text())
     assert summary["iterations"] == 3 and summary["metadata"]["evaluator"] == "ros"
 
@@ -132,6 +135,21 @@ def test_stop_completes_the_files(graph, tmp_path):
     assert ckpt["iteration"] == summary["iterations"] == len(_rows(out / HISTORY_FILE))
     assert load_weights(out / LEARNED_FILE).q.shape == (12,)
     assert "stopped after" in tuner.output()
+
+
+def test_ctrl_c_mid_run_is_a_clean_stop(graph, tmp_path):
+    # issue 16: SIGINT used to log "[ERROR] tuning failed: RCLError: ... context is invalid"
+    out = tmp_path / "interrupted"
+    tuner = _tuner(graph, out, max_iterations=1000, shutdown_on_finish=False)
+    node = graph.node("sigint_probe")
+    episodes = Collector(node, Float64MultiArray, "fala/episode", common.MONITOR_QOS, stamped=False)
+    episodes.wait(graph, lambda c: len(c.messages) >= 1, 60, "a first iteration", outputs(tuner))
+    assert tuner.stop(signal.SIGINT, timeout=30) == 0, tuner.output()
+    text = tuner.output()
+    assert "ERROR" not in text and "RCLError" not in text and "Traceback" not in text, text
+    assert "tuning interrupted; checkpoint in" in text
+    ckpt = json.loads((out / CHECKPOINT_FILE).read_text())
+    assert ckpt["iteration"] >= 1 and len(_rows(out / HISTORY_FILE)) >= ckpt["iteration"]
 
 
 def test_missing_plant_is_retried_then_fails(graph, tmp_path):

@@ -18,10 +18,28 @@ def test_reference_sets_are_spec_section9():
 def test_yaml_roundtrip_ros_layout(tmp_path):
     path = save_weights(TRIAL_AND_ERROR, tmp_path / "w.yaml")
     doc = yaml.safe_load(path.read_text())
-    assert list(doc) == ["mpc_guidance"]
-    assert doc["mpc_guidance"]["ros__parameters"]["q_weights"][2] == 0.1
+    assert list(doc) == ["/**/mpc_guidance"]  # applies to the MPC in any namespace
+    assert doc["/**/mpc_guidance"]["ros__parameters"]["q_weights"][2] == 0.1
     assert load_weights(path) == TRIAL_AND_ERROR
     assert resolve_weights(str(path)) == TRIAL_AND_ERROR
+
+
+def test_old_files_keyed_by_the_node_name_still_load(tmp_path):
+    old = tmp_path / "old.yaml"
+    old.write_text("# weight set: learned\nmpc_guidance:\n  ros__parameters:\n"
+                   f"    q_weights: {PAPER_LEARNED.q.tolist()}\n    r_weights: {PAPER_LEARNED.r.tolist()}\n"
+                   "other_node:\n  ros__parameters: {x: 1}\n")
+    assert load_weights(old) == PAPER_LEARNED
+
+
+def test_saved_file_is_taken_by_a_namespaced_mpc(tmp_path):
+    # the key ROS matches against /<ns>/mpc_guidance: '/**/' + the node name
+    import fnmatch
+
+    doc = yaml.safe_load(save_weights(PAPER_LEARNED, tmp_path / "w.yaml").read_text())
+    (key,) = doc
+    assert fnmatch.fnmatchcase("/uav1/mpc_guidance", key.replace("/**/", "*/"))
+    assert key.startswith("/**/") and key.endswith("/mpc_guidance")
 
 
 def test_wildcard_key_and_errors(tmp_path):

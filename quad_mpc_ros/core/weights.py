@@ -1,12 +1,15 @@
 """Named MPC weight sets (SPEC section 9) and their YAML (ROS parameter file) form.
 
 A weight set is the diagonal of Q_i (12 entries, state order of SPEC 1) and of R_i (4 entries).
-Files use the ROS 2 parameter-file layout read by the ``mpc_guidance`` node::
+Files use the ROS 2 parameter-file layout read by the ``mpc_guidance`` node, under the
+``/**/mpc_guidance`` key so that the file applies to the MPC in any namespace::
 
-    mpc_guidance:
+    /**/mpc_guidance:
       ros__parameters:
         q_weights: [2.0, 1.0, ...]   # 12 values
         r_weights: [1.0, 4.0, ...]   # 4 values
+
+Older files keyed ``mpc_guidance:`` (root namespace only, for ROS) still load.
 """
 from __future__ import annotations
 
@@ -87,10 +90,15 @@ TRIAL_AND_ERROR = WeightSet(
 NAMED = {ws.name: ws for ws in (PAPER_LEARNED, TRIAL_AND_ERROR)}
 
 
+def parameter_key(node_name: str = NODE_NAME) -> str:
+    """The parameter-file key that matches ``node_name`` in any namespace: ``/**/<node_name>``."""
+    return f"/**/{node_name.strip('/')}"
+
+
 def to_parameter_dict(ws: WeightSet, node_name: str = NODE_NAME) -> dict:
-    """ROS parameter-file mapping for ``ws`` (see module docstring)."""
+    """ROS parameter-file mapping for ``ws``, keyed ``/**/<node_name>`` (module docstring)."""
     return {
-        node_name: {
+        parameter_key(node_name): {
             "ros__parameters": {
                 "q_weights": [float(v) for v in ws.q],
                 "r_weights": [float(v) for v in ws.r],
@@ -113,7 +121,9 @@ def save_weights(ws: WeightSet, path: str | os.PathLike, node_name: str = NODE_N
 def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightSet:
     """Read a weight set from a ROS parameter file.
 
-    Accepts the node's own key, the ``/**`` wildcard key, or a single top-level node key.
+    Accepts ``/**/<node_name>`` (what :func:`save_weights` writes), the node's own key (older
+    files: ``mpc_guidance:``), ``/<node_name>``, the ``/**`` wildcard key, or a single top-level
+    node key.
     Raises ValueError when the file has no ``q_weights`` / ``r_weights`` or they are invalid.
     """
     path = Path(path)
@@ -122,7 +132,7 @@ def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightS
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: not a ROS parameter file (expected a mapping)")
     section = None
-    for key in (node_name, f"/{node_name}", "/**"):
+    for key in (parameter_key(node_name), node_name, f"/{node_name}", "/**"):
         if isinstance(doc.get(key), dict):
             section = doc[key]
             break
@@ -131,7 +141,7 @@ def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightS
     params = section.get("ros__parameters") if isinstance(section, dict) else None
     if not isinstance(params, dict) or "q_weights" not in params or "r_weights" not in params:
         raise ValueError(
-            f"{path}: expected '{node_name}: ros__parameters: {{q_weights, r_weights}}'"
+            f"{path}: expected '{parameter_key(node_name)}: ros__parameters: {{q_weights, r_weights}}'"
         )
     return WeightSet(path.stem, params["q_weights"], params["r_weights"])
 
@@ -143,3 +153,19 @@ def resolve_weights(spec: str) -> WeightSet:
     if Path(spec).is_file():
         return load_weights(spec)
     raise ValueError(f"weights {spec!r}: not one of {sorted(NAMED)} and not an existing file")
+
+
+def choose_final_weights(summary: dict, choice: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The weights a tuning run ends with, from its ``summary.json`` mapping: ``learned`` (the
+    most probable set), ``best`` (the lower-cost of the best sampled set and the learned one),
+    or ``none`` (None). Raises ValueError for another ``choice``."""
+    if choice not in ("best", "learned", "none"):
+        raise ValueError(f"apply_weights must be best, learned or none, got {choice!r}")
+    if choice == "none":
+        return None
+    learned = (np.array(summary["learned_q"], dtype=float), np.array(summary["learned_r"], dtype=float))
+    if choice == "learned" or summary.get("best_q") is None:
+        return learned
+    if summary.get("best_cost") is not None and summary["best_cost"] < summary["learned_cost"]:
+        return np.array(summary["best_q"], dtype=float), np.array(summary["best_r"], dtype=float)
+    return learned

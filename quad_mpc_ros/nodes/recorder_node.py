@@ -320,6 +320,9 @@ def main(args: list[str] | None = None) -> int:
     chunk finalisation (chunk buffer taken, not yet written) and lose the open chunk's
     messages when the file is then finished.
     """
+    from .cli_help import exit_on_help, usage_from_doc
+
+    exit_on_help(args, usage_from_doc("recorder_node", __doc__))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in STOP_SIGNALS}

@@ -19,8 +19,10 @@ Parameters (``--ros-args -p name:=value`` or a parameter file), with command-lin
       is then not replayed. Without it a recorded ``/clock`` is replayed like any topic, which
       is what nodes running with ``use_sim_time`` on a lockstep log want.
   qos_depth (int, 100) — keep-last depth of the publishers
-  wait_for_subscribers (int, 0), wait_timeout (s, 10.0) — before starting, wait until every
-      replayed topic has that many subscribers (gives up after the timeout, with a warning)
+  wait_for_subscribers (int, 1), wait_timeout (s, 10.0) — before starting, wait until every
+      replayed topic has that many matched subscribers, so nothing is published before its
+      subscribers have connected (gives up after the timeout, with a warning, and replays);
+      0 turns the wait off
   allow_truncated (bool, false) — replay the complete chunks of a file cut short by a crash
   exit_when_done (bool, true) — exit (code 0) after the last message (when not looping)
 
@@ -128,7 +130,7 @@ class ReplaySettings:
     publish_clock: bool = False
     clock_rate: float = 100.0
     qos_depth: int = 100
-    wait_for_subscribers: int = 0
+    wait_for_subscribers: int = 1
     wait_timeout: float = 10.0
     allow_truncated: bool = False
     exit_when_done: bool = True
@@ -181,7 +183,7 @@ class ReplayNode(Node):
             "publish_clock": False,
             "clock_rate": 100.0,
             "qos_depth": 100,
-            "wait_for_subscribers": 0,
+            "wait_for_subscribers": 1,
             "wait_timeout": 10.0,
             "allow_truncated": False,
             "exit_when_done": True,
@@ -346,6 +348,9 @@ class ReplayNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Replay until the end of the log (or, looping, until SIGINT / SIGTERM); exit code."""
+    from .cli_help import exit_on_help, usage_from_doc
+
+    exit_on_help(args, usage_from_doc("replay_node", __doc__, " [LOG.mcap] [--rate R] [--loop] [--clock]"))
     plain, ros_argv = split_ros_args(list(sys.argv if args is None else args))
     try:
         overrides = cli_overrides(plain)

@@ -1,0 +1,122 @@
+"""One tuning episode flown through ROS: the tuner's evaluator ``(q, r) -> cost`` (eq. 14).
+
+:class:`RosEpisodeEvaluator` is the ROS counterpart of ``core.tuning.EpisodeEvaluator``: it sets
+``q_weights``, ``r_weights`` and ``target`` on the MPC (``<mpc_node>/set_parameters``), calls the
+plant's ``reset`` (a lockstep plant restarts sim time at 0) and feeds the odometry that follows
+to :class:`~quad_mpc_ros.core.lockstep_episode.LockstepEpisodeMonitor` until Nt steps are summed
+or the state diverged. It runs in a worker thread while the node spins (the subscription
+callback feeds the monitor under a lock).
+
+A service that is not there or does not answer within ``service_timeout`` s, an episode not
+complete within ``episode_timeout`` wall s, or a missed step fails the attempt (logged); after
+``max_attempts`` :class:`EvaluationFailed` is raised. A weight set the MPC rejects raises
+ValueError. ``stopping()`` true abandons the episode at once (:class:`TuningStopped`).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from .. import names
+from ..core.lockstep_episode import LockstepEpisodeMonitor
+from . import common, service_call
+
+
+class TuningStopped(Exception):
+    """The current evaluation was abandoned (fala/stop or node shutdown)."""
+
+
+class EvaluationFailed(RuntimeError):
+    """An episode could not be flown (service time-out, missing odometry...)."""
+
+
+class RosEpisodeEvaluator:
+    """``(q (12,), r (4,)) -> eq. 14 cost`` of an episode flown by the plant and MPC nodes."""
+
+    def __init__(self, node, mpc_node: str, steps: int, target: np.ndarray, service_timeout: float,
+                 episode_timeout: float, max_attempts: int, stopping: Callable[[], bool]) -> None:
+        self.node, self.steps, self.target = node, steps, np.asarray(target, dtype=float)
+        self.service_timeout, self.episode_timeout = service_timeout, episode_timeout
+        self.max_attempts, self.stopping = max_attempts, stopping
+        self.wall_times: list[float] = []
+        self._episode = LockstepEpisodeMonitor(steps, self.target)
+        self._cond = threading.Condition()
+        node.create_subscription(Odometry, names.ODOM, self._on_odom, common.DEEP_QOS)
+        self.param_client = node.create_client(SetParameters, f"{mpc_node}/set_parameters")
+        self.reset_client = node.create_client(Trigger, names.RESET)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            state = common.odometry_to_state(msg)
+        except ValueError:
+            state = None  # unusable odometry: the episode diverged
+        with self._cond:
+            self._episode.feed(common.stamp_to_ns(msg.header.stamp), state)
+            self._cond.notify_all()
+
+    def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
+        """Episode cost of (q, r), with retries (module docstring)."""
+        last: Exception | None = None
+        for attempt in range(1, self.max_attempts + 1):
+            if self.stopping():
+                raise TuningStopped()
+            try:
+                t0 = time.perf_counter()
+                self.set_mpc_parameters(q, r)
+                cost = self._fly_episode()
+                self.wall_times.append(time.perf_counter() - t0)
+                return cost
+            except EvaluationFailed as exc:
+                last = exc
+                self.node.get_logger().warn(f"episode attempt {attempt}/{self.max_attempts} failed: {exc}")
+        raise EvaluationFailed(f"no episode after {self.max_attempts} attempts (last: {last})")
+
+    def _call(self, client, request, what: str):
+        try:
+            return service_call.call(self.node, client, request, what, self.service_timeout, self.stopping)
+        except service_call.CallAbandoned:
+            raise TuningStopped() from None
+        except service_call.ServiceUnavailable as exc:
+            raise EvaluationFailed(str(exc)) from None
+
+    def set_mpc_parameters(self, q: np.ndarray, r: np.ndarray, target: bool = True) -> None:
+        """Set the weights (and the target, unless ``target`` is False) on the MPC.
+
+        Raises ValueError if the MPC rejects them, EvaluationFailed if it does not answer."""
+        values = {"q_weights": q, "r_weights": r}
+        if target:
+            values["target"] = np.append(self.target, 0.0)
+        params = [Parameter(k, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v]) for k, v in values.items()]
+        req = SetParameters.Request(parameters=[p.to_parameter_msg() for p in params])
+        res = self._call(self.param_client, req, "MPC set_parameters")
+        bad = [f"{p.name}: {r_.reason}" for p, r_ in zip(params, res.results) if not r_.successful]
+        if bad or len(res.results) != len(params):
+            raise ValueError(f"the MPC rejected the weights q={list(q)}, r={list(r)}: {bad}")
+
+    def _fly_episode(self) -> float:
+        ep = self._episode
+        with self._cond:
+            gen0 = ep.generation
+        res = self._call(self.reset_client, Trigger.Request(), "plant reset")
+        if not res.success:
+            raise EvaluationFailed(f"plant reset refused: {res.message}")
+        deadline = time.monotonic() + self.episode_timeout
+        with self._cond:
+            while not (ep.generation > gen0 and ep.done):
+                if self.stopping():
+                    raise TuningStopped()
+                if time.monotonic() > deadline:
+                    raise EvaluationFailed(f"episode not complete within {self.episode_timeout} s (" + (
+                        f"{ep.count}/{self.steps} steps" if ep.generation > gen0 else
+                        "no odometry stamped 0 after the reset: is the plant in lockstep mode?") + ")")
+                self._cond.wait(0.1)
+            if ep.gap:
+                raise EvaluationFailed("odometry of the episode incomplete (a step was missed)")
+            return ep.cost()

@@ -1,0 +1,54 @@
+"""core.lockstep_episode: the tuner's episode accounting, against the offline episode (eq. 14)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core.episode import DivergenceBounds, run_episode
+from quad_mpc_ros.core.lockstep_episode import LockstepEpisodeMonitor
+from quad_mpc_ros.core.weights import PAPER_LEARNED
+
+DT_NS = 50_000_000
+
+
+@pytest.fixture(scope="module")
+def episode():
+    return run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=20)
+
+
+def test_stream_of_an_offline_episode_gives_its_cost(episode):
+    mon = LockstepEpisodeMonitor(20, np.zeros(3))
+    for k, x in enumerate(episode.states):
+        mon.feed(k * DT_NS, x)
+        if k:  # a lockstep retry of the same step counts once
+            mon.feed(k * DT_NS, x)
+        assert mon.done == (k == 20)
+    assert mon.generation == 1 and not mon.gap and not mon.diverged
+    assert mon.cost() == pytest.approx(episode.cost, rel=1e-12)
+    # independent reference: the squared distances summed by hand, t = 1..Nt
+    assert mon.cost() == pytest.approx(float(np.sum(episode.states[1:, 0:3] ** 2)), rel=1e-12)
+
+
+def test_reset_starts_a_new_generation_and_a_missed_step_is_a_gap(episode):
+    mon = LockstepEpisodeMonitor(20, np.zeros(3))
+    for k in range(5):
+        mon.feed(k * DT_NS, episode.states[k])
+    mon.feed(0, episode.states[0])  # reset: time back to 0
+    assert mon.generation == 2 and mon.count == 0 and not mon.gap
+    mon.feed(DT_NS, episode.states[1])
+    mon.feed(3 * DT_NS, episode.states[3])  # step 2 never arrived
+    assert mon.gap
+    mon.feed(2 * DT_NS, episode.states[2])  # back in time, not 0: new episode, started late
+    assert mon.generation == 3 and mon.gap
+
+
+def test_divergence_and_unusable_odometry_cost_the_offline_penalty(episode):
+    bounds = DivergenceBounds()
+    far = episode.states[1].copy()
+    far[0] = 100.0
+    for bad in (far, None, np.full(12, np.nan)):
+        mon = LockstepEpisodeMonitor(20, np.zeros(3))
+        mon.feed(0, episode.states[0])
+        mon.feed(DT_NS, bad)
+        assert mon.done and mon.diverged
+        assert mon.cost() == bounds.penalty(20) == 20 * 50.0**2
