@@ -174,3 +174,50 @@ def test_bad_parameters_exit_cleanly(ros, tmp_path):
     assert rec.wait(20) == 1
     text = rec.output()
     assert "chunk_interval: must be > 0" in text and "Traceback" not in text
+
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def readme_recipe() -> list[list[str]]:
+    """The README's ``ros2 run quad_mpc_ros ...`` lines, split (executable first)."""
+    lines = [ln.split("#")[0].split() for ln in (REPO / "README.md").read_text().splitlines()
+             if ln.startswith("ros2 run quad_mpc_ros ")]
+    return [ln[3:] for ln in lines]
+
+
+def test_readme_ros2_run_recipe_records_from_the_first_step(ros, tmp_path):
+    # issue 11: following the recipe lost the first 262 steps (the plant ran free while the
+    # recorder was still discovering); now the plant holds step 0 for the recorder
+    recipe = readme_recipe()
+    assert [r[0] for r in recipe] == ["plant_node", "mpc_node", "recorder_node"]
+    out = tmp_path / "runs" / "flight.mcap"
+    (tmp_path / "runs").mkdir()
+    probe = ros.node("graph_probe")  # graph queries only: no odom subscription of its own
+    procs = []
+    for exe, *args in recipe:  # in the README's order, relative paths as from the checkout
+        args = [str(REPO / a) if a.startswith("config/") else a for a in args]
+        if exe == "recorder_node":
+            # like a user typing the third line: the plant and the MPC are connected, and
+            # (with the recipe's hold) waiting, or (without it) already flying
+            ros.spin_until(lambda: probe.count_subscribers("/odom") >= 1
+                           and probe.count_publishers("/cmd/wrench") >= 1, 60, "plant and MPC up")
+            ros.spin_for(1.0)
+        procs.append(ros.start_node(exe, *args, cwd=tmp_path))
+    plant, mpc, recorder = procs
+    ros.spin_until(lambda: readable_count(out, "/odom") >= 300, 90, "300 steps in the log",
+                   on_timeout=lambda: plant.output() + recorder.output())
+    for p in (plant, mpc):
+        assert p.stop() == 0, p.output()
+    assert recorder.stop() == 0, recorder.output()
+    reader = LogReader(out)
+    stamps, cmds = [], set()
+    for msg in reader.messages(["/odom", "/cmd/wrench"]):
+        m = reader.decode(msg)
+        ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        (stamps.append(ns) if msg.topic == "/odom" else cmds.add(ns))
+    steps = sorted(set(stamps))
+    assert steps[0] == 0, f"the log starts at step {steps[0]}"
+    dt = steps[1]
+    assert steps == [k * dt for k in range(len(steps))], "a step is missing from the log"
+    assert set(steps[:-2]) <= cmds, f"commands missing: {sorted(set(steps[:-2]) - cmds)[:5]}"
