@@ -190,3 +190,146 @@ def test_install_ros_layout_script(tmp_path):
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "quad_mpc_ros").is_file()
     assert (prefix / "share" / "quad_mpc_ros" / "config" / "plant.yaml").is_file()
     assert (prefix / "share" / "quad_mpc_ros" / "package.xml").is_file()
+
+
+def _sigint_and_wait(proc, timeout=60):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+@pytest.mark.ros
+def test_two_namespaced_lockstep_bringups_keep_their_own_time(ros, tmp_path):
+    # issue 11: two lockstep vehicles in one domain both published /clock (1,264 backward jumps)
+    from geometry_msgs.msg import PoseStamped
+
+    from quad_mpc_ros.core.weights import WeightSet, save_weights
+
+    goals = {"uav1": (1.0, -1.0, 2.0), "uav2": (-2.0, 1.5, 1.0)}
+    # uav2's MPC takes a learned_weights.yaml as saved by the tuner (/**/mpc_guidance key)
+    mine = WeightSet("mine", PAPER_LEARNED.q * 2.0, PAPER_LEARNED.r)
+    weights = save_weights(mine, tmp_path / "learned_weights.yaml")
+    procs, logs = {}, {}
+    for ns in goals:
+        logs[ns] = open(tmp_path / f"{ns}.log", "w+")
+        extra = ["--mpc-params", str(weights)] if ns == "uav2" else []
+        procs[ns] = _start(ros, ["bringup", "--namespace", ns] + extra, logs[ns])
+    text = lambda: "\n".join(f"--- {ns}\n" + (tmp_path / f"{ns}.log").read_text() for ns in goals)  # noqa: E731
+    try:
+        node = ros.node("fleet_probe")
+        odom = {ns: Collector(node, Odometry, f"/{ns}/odom") for ns in goals}
+        pubs = {ns: node.create_publisher(PoseStamped, f"/{ns}/setpoint", 10) for ns in goals}
+
+        def publish_goals():
+            for ns, (x, y, z) in goals.items():
+                msg = PoseStamped()
+                msg.header.frame_id = "world"
+                msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+                msg.pose.orientation.w = 1.0
+                pubs[ns].publish(msg)
+
+        node.create_timer(0.1, publish_goals)
+
+        def reached(ns):
+            c = odom[ns]
+            if len(c.messages) < 20:
+                return False
+            p = c.messages[-1].pose.pose.position
+            return float(np.linalg.norm(np.subtract((p.x, p.y, p.z), goals[ns]))) < 0.05
+
+        ros.spin_until(lambda: all(reached(ns) for ns in goals), 120, "both vehicles at their goals", text)
+        # each vehicle's time is its own and monotonic (equal stamps: a lockstep retry)
+        for ns in goals:
+            stamps = [common.stamp_to_ns(m.header.stamp) for m in odom[ns].messages]
+            back = sum(1 for a, b in zip(stamps, stamps[1:]) if b < a)
+            assert back == 0, f"{ns}: {back} backward jumps in its odometry stamps"
+        # ... because each runs on its own clock topic: nothing on the global /clock
+        assert node.count_publishers("/clock") == 0
+        for ns in goals:
+            assert node.count_publishers(f"/{ns}/clock") == 1
+            subs = node.get_subscriptions_info_by_topic(f"/{ns}/clock")
+            assert any(i.node_name == "mpc_guidance" and i.node_namespace == f"/{ns}" for i in subs)
+        from ros_node_helpers import get_parameters
+
+        got = get_parameters(ros, node, "/uav2/mpc_guidance", ["q_weights"])
+        assert list(got["q_weights"]) == mine.q.tolist()
+    finally:
+        codes = {ns: _sigint_and_wait(p) for ns, p in procs.items()}
+        for f in logs.values():
+            f.close()
+    assert codes == {"uav1": 0, "uav2": 0}, text()
+    for ns in goals:
+        assert f"started plant, mpc in namespace /{ns}" in (tmp_path / f"{ns}.log").read_text()
+
+
+def _history(path):
+    import csv
+
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.ros
+def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(ros, tmp_path):
+    import re
+
+    from quad_mpc_ros.core.tuning import EpisodeEvaluator, run_tuning
+    from ros_helpers import wait_for
+
+    iterations, steps, seed = 8, 10, 3
+    params = tmp_path / "tuner.yaml"
+    params.write_text(yaml.safe_dump({"/**/fala_tuner": {"ros__parameters": {
+        "max_iterations": iterations, "episode_steps": steps, "seed": seed}}}))
+    out = tmp_path / "tune"
+    base = ["bringup", "--tune", "--tuner-params", str(params), "--tune-out", str(out)]
+    log_path = tmp_path / "first.log"
+    with open(log_path, "w+") as log:
+        proc = _start(ros, base, log)
+        try:
+            wait_for(lambda: re.search(r"tuner (\d+)\)", log_path.read_text()), 60, "tuner pid",
+                     on_timeout=log_path.read_text)
+            pid = int(re.search(r"tuner (\d+)\)", log_path.read_text()).group(1))
+            wait_for(lambda: (out / "history.csv").is_file() and len(_history(out / "history.csv")) >= 2,
+                     90, "two iterations", on_timeout=log_path.read_text)
+            os.kill(pid, signal.SIGKILL)
+            assert proc.wait(timeout=60) == 1
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    text = log_path.read_text()
+    assert "tuner killed by SIGKILL" in text, text
+    assert not (out / "summary.json").exists(), "the run finished before the kill: test invalid"
+    done = json.loads((out / "checkpoint.json").read_text())["iteration"]
+    assert 2 <= done < iterations
+    assert (f"the tuner died (killed by SIGKILL); its checkpoint in {out} holds {done} finished "
+            f"iterations; continue the run with: quad-mpc bringup --tune --tune-out {out} --resume") in text
+    assert "exit codes: tuner -9, plant 0, mpc 0" in text or "plant 0, mpc 0, tuner -9" in text, text
+
+    res = ros.run(QUAD_MPC + base + ["--resume"], timeout=180)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "tuner finished" in res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["iterations"] == iterations
+    # the uninterrupted run: offline, same seed and settings (the ROS loop equals it, see
+    # test_tuner_node), i.e. what `quad-mpc tune` writes
+    off = tmp_path / "offline"
+    run_tuning(off, EpisodeEvaluator(steps=steps), seed=seed, max_iterations=iterations,
+               metadata=summary["metadata"])
+    resumed, offline = _history(out / "history.csv"), _history(off / "history.csv")
+    assert len(resumed) == len(offline) == iterations
+    for a, b in zip(resumed, offline):
+        assert a["iteration"] == b["iteration"]
+        assert float(a["cost"]) == pytest.approx(float(b["cost"]), rel=1e-6)
+        assert {k: v for k, v in a.items() if k.startswith(("q_", "r_"))} == \
+            {k: v for k, v in b.items() if k.startswith(("q_", "r_"))}
+    p_ros = np.loadtxt(out / "probabilities.csv", delimiter=",", skiprows=1)
+    p_off = np.loadtxt(off / "probabilities.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(p_ros, p_off, rtol=0, atol=1e-9)
+    for fig in ("fig2_probabilities.png", "cost_per_iteration.png"):
+        assert (out / fig).stat().st_size > 1000
