@@ -333,3 +333,21 @@ def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(r
     np.testing.assert_allclose(p_ros, p_off, rtol=0, atol=1e-9)
     for fig in ("fig2_probabilities.png", "cost_per_iteration.png"):
         assert (out / fig).stat().st_size > 1000
+
+
+def test_plan_namespaced_vehicle_gets_its_clock_and_own_tune_folder(tmp_path):
+    from quad_mpc_ros.suite_plan import BringupOptions, default_tune_out, plan_suite, tuner_out_dir
+
+    plan = plan_suite(BringupOptions(namespace="/uav1/", tune=True, resume=True))
+    assert [n.node for n in plan] == ["plant", "mpc", "tuner"]
+    for n in plan:
+        argv = n.argv()
+        i = argv.index("--ros-args")
+        assert argv[i + 1:i + 5] == ["-r", "__ns:=/uav1", "-r", "/clock:=/uav1/clock"]
+    tuner = plan[-1]
+    assert tuner.overrides["resume"] is True and "out_dir" not in tuner.overrides
+    assert tuner_out_dir(plan) == default_tune_out("uav1") == str(Path("runs/tune_ros/uav1"))
+    assert default_tune_out("") == "runs/tune_ros" and default_tune_out("/a/b") == str(Path("runs/tune_ros/a/b"))
+    root = plan_suite(BringupOptions(tune=True, tune_out=str(tmp_path)))
+    assert all("/clock:=" not in " ".join(n.argv()) for n in root)
+    assert tuner_out_dir(root) == str(tmp_path)
