@@ -23,3 +23,5 @@
     mpc_node: mpc_guidance
     apply_weights: best          # best | learned | none: set on the MPC at the end
     shutdown_on_finish: false
+    batch: 0                     # weight sets per FALA update (0: one per vehicle, i.e. 1)
+    # vehicles: [uav1, uav2]     # namespaces (relative) flying a batch at once; unset: this one

@@ -106,7 +106,7 @@ class NodeSuite:
         log = None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{name}.log", "w")
+            log = open(self.log_dir / f"{name.replace('/', '_')}.log", "w")
         proc = subprocess.Popen(
             argv, env=None if self.env is None else dict(self.env), stdin=subprocess.DEVNULL,
             stdout=log, stderr=subprocess.STDOUT if log is not None else None,

@@ -14,6 +14,9 @@ Rules:
 - realtime mode turns ``use_sim_time`` off for the MPC and the tuner;
 - lockstep: the plant holds each step until ``odom`` has ``min_subscribers`` matched
   subscribers (MPC, tuner, recorder: every one started here), so none misses step 0;
+- ``vehicles`` = V > 1: V plant + MPC pairs, in namespaces ``<ns>/uav1`` .. ``<ns>/uavV``,
+  each with its own clock; the tuner (in ``<ns>``, on wall time) flies one weight set per
+  vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --workers V``);
 - ``tune``: the plant pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
   exits when finished (``shutdown_on_finish``), writes into ``tune_out`` (default: the
   per-namespace folder of :func:`default_tune_out`) and, with ``resume``, continues the run
@@ -81,6 +84,12 @@ class NodeLaunch:
     files: tuple[str, ...] = ()
     overrides: Mapping[str, Any] = field(default_factory=dict)
     remaps: tuple[tuple[str, str], ...] = ()
+    vehicle: str = ""  # in a fleet: the vehicle's namespace relative to the bring-up's
+
+    @property
+    def label(self) -> str:
+        """Name of the process in bring-up's messages: ``plant``, or ``uav1/plant`` in a fleet."""
+        return f"{self.vehicle}/{self.node}" if self.vehicle else self.node
 
     @property
     def node_name(self) -> str:
@@ -118,6 +127,15 @@ class BringupOptions:
     plant_params: tuple[str, ...] = ()
     mpc_params: tuple[str, ...] = ()
     tuner_params: tuple[str, ...] = ()
+    vehicles: int = 1
+
+
+def vehicle_namespaces(namespace: str, vehicles: int) -> list[str]:
+    """The vehicles' namespaces: ``[namespace]`` for one, else ``<namespace>/uav1`` .. ``uavV``."""
+    ns = namespace.strip("/")
+    if vehicles == 1:
+        return [ns]
+    return [f"{ns}/uav{i}".strip("/") for i in range(1, vehicles + 1)]
 
 
 def _remaps(namespace: str) -> tuple[tuple[str, str], ...]:
@@ -132,6 +150,9 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     Raises ConfigError for inconsistent options and FileNotFoundError for a missing file."""
     ns = opts.namespace.strip("/")
     remaps = _remaps(ns)
+    if isinstance(opts.vehicles, bool) or int(opts.vehicles) != opts.vehicles or opts.vehicles < 1:
+        raise ConfigError(f"--vehicles must be a positive integer, got {opts.vehicles!r}")
+    fleet = vehicle_namespaces(ns, int(opts.vehicles))
     if opts.resume and not opts.tune:
         raise ConfigError("--resume continues a tuning run: it needs --tune")
     plant_files = config_files("plant", opts.plant_params)
@@ -155,6 +176,8 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     if opts.tune:
         tuner_files = config_files("tuner", opts.tuner_params)
         tuner_over: dict[str, Any] = dict(sim, shutdown_on_finish=True)
+        if len(fleet) > 1:  # one tuner for every vehicle: no single vehicle's clock to follow
+            tuner_over.update(use_sim_time=False, vehicles=[v[len(ns):].strip("/") for v in fleet])
         if opts.tune_out:
             tuner_over["out_dir"] = str(opts.tune_out)
         if opts.resume:
@@ -165,8 +188,11 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     if mode == "lockstep":
         # the first steps wait for every odom subscriber started here: MPC, tuner, recorder
         plant_over["min_subscribers"] = 1 + bool(opts.tune) + bool(opts.record)
-    out.append(NodeLaunch("plant", ns, tuple(plant_files), plant_over, remaps))
-    out.append(NodeLaunch("mpc", ns, tuple(config_files("mpc", opts.mpc_params)), mpc_over, remaps))
+    mpc_files = tuple(config_files("mpc", opts.mpc_params))
+    for v in fleet:
+        label = v[len(ns):].strip("/") if len(fleet) > 1 else ""
+        out.append(NodeLaunch("plant", v, tuple(plant_files), plant_over, _remaps(v), label))
+        out.append(NodeLaunch("mpc", v, mpc_files, mpc_over, _remaps(v), label))
     if tuner is not None:
         out.append(tuner)
     return out

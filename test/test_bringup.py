@@ -351,3 +351,52 @@ def test_plan_namespaced_vehicle_gets_its_clock_and_own_tune_folder(tmp_path):
     root = plan_suite(BringupOptions(tune=True, tune_out=str(tmp_path)))
     assert all("/clock:=" not in " ".join(n.argv()) for n in root)
     assert tuner_out_dir(root) == str(tmp_path)
+
+
+def test_plan_fleet_of_vehicles_each_on_its_own_clock():
+    from quad_mpc_ros.suite_plan import BringupOptions, plan_suite
+
+    plan = plan_suite(BringupOptions(namespace="fleet", tune=True, vehicles=2))
+    assert [n.label for n in plan] == ["uav1/plant", "uav1/mpc", "uav2/plant", "uav2/mpc", "tuner"]
+    for n in plan[:4]:
+        assert n.namespace == f"fleet/{n.vehicle}"
+        assert n.remaps == (("/clock", f"/fleet/{n.vehicle}/clock"),)
+    tuner = plan[-1]
+    assert tuner.namespace == "fleet" and tuner.overrides["vehicles"] == ["uav1", "uav2"]
+    assert tuner.overrides["use_sim_time"] is False
+    assert plan[0].overrides["min_subscribers"] == 2  # its MPC and the tuner
+    with pytest.raises(ValueError, match="vehicles"):
+        plan_suite(BringupOptions(vehicles=0))
+
+
+@pytest.mark.ros
+def test_bringup_tune_with_two_vehicles_equals_offline_batch_two(ros, tmp_path):
+    from quad_mpc_ros.core.tuning import EpisodeEvaluator, run_tuning
+
+    iterations, steps, seed = 6, 10, 5
+    params = tmp_path / "tuner.yaml"
+    params.write_text(yaml.safe_dump({"/**/fala_tuner": {"ros__parameters": {
+        "max_iterations": iterations, "episode_steps": steps, "seed": seed}}}))
+    out = tmp_path / "fleet"
+    res = ros.run(QUAD_MPC + ["bringup", "--tune", "--vehicles", "2", "--tuner-params", str(params),
+                              "--tune-out", str(out)], timeout=180)
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert "started uav1/plant, uav1/mpc, uav2/plant, uav2/mpc, tuner" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["workers"] == 2 and summary["iterations"] == iterations
+    off = tmp_path / "offline"
+    run_tuning(off, EpisodeEvaluator(steps=steps), seed=seed, max_iterations=iterations, workers=2,
+               metadata=summary["metadata"])
+    ros_rows, off_rows = _history(out / "history.csv"), _history(off / "history.csv")
+    assert len(ros_rows) == len(off_rows) == iterations
+    for a, b in zip(ros_rows, off_rows):
+        assert float(a["cost"]) == pytest.approx(float(b["cost"]), rel=1e-6)
+        assert {k: v for k, v in a.items() if k.startswith(("q_", "r_"))} == \
+            {k: v for k, v in b.items() if k.startswith(("q_", "r_"))}
+    # both vehicles flew episodes of the batches
+    import re
+
+    assert "batch 2" in text and "/uav1/reset" in text and "/uav2/reset" in text
+    per = re.search(r"episodes per vehicle: uav1 (\d+), uav2 (\d+)", text)
+    assert per and int(per.group(1)) >= 1 and int(per.group(2)) >= 1, text

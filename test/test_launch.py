@@ -103,6 +103,8 @@ CASES = [
      {"namespace": "uav1", "tune": "true", "tune_out": "runs/t1", "resume": "true",
       "record": "runs/f.mcap", "weights": "trial-and-error"}),
     (["--mode", "realtime", "--namespace", "fleet/uav2"], {"mode": "realtime", "namespace": "fleet/uav2"}),
+    (["--tune", "--vehicles", "3", "--namespace", "fleet", "--record", "f.mcap"],
+     {"tune": "true", "vehicles": "3", "namespace": "fleet", "record": "f.mcap"}),
 ]
 
 

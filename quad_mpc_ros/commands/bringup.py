@@ -7,6 +7,7 @@ Example::
     quad-mpc bringup --tune --tune-out runs/tune_ros   # until the tuner finishes
     quad-mpc bringup --tune --tune-out runs/tune_ros --resume   # continue a killed run
     quad-mpc bringup --namespace uav1 --mode realtime
+    quad-mpc bringup --tune --vehicles 3          # 3 vehicles fly a batch of 3 weight sets at once
 
 What is started, with which parameter files, overrides and remaps, is
 :func:`quad_mpc_ros.suite_plan.plan_suite` (the launch file starts the same); how the processes
@@ -54,6 +55,9 @@ def register(subparsers) -> None:
                    help="plant time mode (default: config/plant.yaml's, lockstep)")
     p.add_argument("--weights", metavar="SPEC",
                    help="MPC weights: paper-learned, trial-and-error or a learned_weights.yaml")
+    p.add_argument("--vehicles", type=int, default=1, metavar="V",
+                   help="V lockstep plant + MPC pairs in namespaces [NS/]uav1..uavV, each on its own "
+                   "clock; with --tune the tuner flies one weight set per vehicle at once (batch V)")
     p.add_argument("--tune-out", metavar="DIR",
                    help="tuner output directory (default runs/tune_ros[/<namespace>])")
     for node in ("plant", "mpc", "tuner"):
@@ -70,7 +74,7 @@ def options(args: argparse.Namespace) -> BringupOptions:
         namespace=args.namespace, mode=args.mode, tune=args.tune, record=args.record,
         weights=args.weights, tune_out=args.tune_out, resume=args.resume,
         plant_params=tuple(args.plant_params), mpc_params=tuple(args.mpc_params),
-        tuner_params=tuple(args.tuner_params),
+        tuner_params=tuple(args.tuner_params), vehicles=args.vehicles,
     )
 
 
@@ -93,6 +97,8 @@ def _tuner_lost(out_dir: str, code: int | None, args: argparse.Namespace) -> str
     cmd = ["quad-mpc bringup --tune --tune-out", out_dir, "--resume"]
     if args.namespace:
         cmd += ["--namespace", args.namespace]
+    if args.vehicles != 1:
+        cmd += ["--vehicles", str(args.vehicles)]
     cmd += [f"--tuner-params {f}" for f in args.tuner_params]
     return (f"the tuner died ({exit_description(code)}); its checkpoint in {out_dir} holds {done}"
             f"{why}; continue the run with: {' '.join(cmd)}")
@@ -112,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     suite = NodeSuite(env=child_env(), stop_timeout=args.stop_timeout)
     try:
         for n in plan:
-            suite.start(n.node, n.argv())
+            suite.start(n.label, n.argv())
     except BaseException:
         suite.stop()
         raise

@@ -230,6 +230,7 @@ def run_tuning(
     cache: bool = True,
     metadata: Mapping[str, Any] | None = None,
     on_iteration: Callable[[IterationInfo], None] | None = None,
+    executor: Executor | None = None,
 ) -> dict[str, Any]:
     """Learn the MPC weights with FALA until converged or ``max_iterations``; returns the summary.
 
@@ -239,6 +240,9 @@ def run_tuning(
     (a fresh start when there is none); the seed, workers, FALA config and ``metadata`` (e.g.
     the evaluator's settings) must match the checkpoint's, else ValueError.
     overwrite: allow a fresh start in a directory that already holds a checkpoint.
+    executor: where a batch (``workers > 1``) is evaluated instead of a process pool of
+    ``workers`` (e.g. a thread pool flying one episode per simulated ROS vehicle); not shut down
+    here. Where episodes run never changes a result.
     See the module docstring for the files written.
     """
     if (
@@ -284,7 +288,11 @@ def run_tuning(
     probs = _RowWriter(out / PROBABILITIES_FILE, probability_columns(config), fresh)
     t_start = time.perf_counter()
     costs: dict[bytes, float] | None = {} if cache else None
-    executor: Executor | None = ProcessPoolExecutor(workers) if workers > 1 else None
+    own_executor = executor is None and workers > 1
+    if own_executor:
+        executor = ProcessPoolExecutor(workers)
+    elif workers == 1:
+        executor = None
 
     def wall() -> float:
         return wall_before + (time.perf_counter() - t_start)
@@ -384,5 +392,5 @@ def run_tuning(
     finally:
         history.close()
         probs.close()
-        if executor is not None:
+        if own_executor and executor is not None:
             executor.shutdown(cancel_futures=True)

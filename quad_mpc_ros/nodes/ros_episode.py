@@ -11,9 +11,14 @@ A service that is not there or does not answer within ``service_timeout`` s, an 
 complete within ``episode_timeout`` wall s, or a missed step fails the attempt (logged); after
 ``max_attempts`` :class:`EvaluationFailed` is raised. A weight set the MPC rejects raises
 ValueError. ``stopping()`` true abandons the episode at once (:class:`TuningStopped`).
+
+Several simulated vehicles (``vehicle`` = a namespace relative to the tuner's: its ``odom``,
+``reset`` and MPC are ``<vehicle>/odom`` ...) fly a batch's episodes at once through
+:class:`VehicleFleet`, one episode per vehicle at a time.
 """
 from __future__ import annotations
 
+import queue
 import threading
 import time
 from typing import Callable
@@ -41,16 +46,18 @@ class RosEpisodeEvaluator:
     """``(q (12,), r (4,)) -> eq. 14 cost`` of an episode flown by the plant and MPC nodes."""
 
     def __init__(self, node, mpc_node: str, steps: int, target: np.ndarray, service_timeout: float,
-                 episode_timeout: float, max_attempts: int, stopping: Callable[[], bool]) -> None:
+                 episode_timeout: float, max_attempts: int, stopping: Callable[[], bool],
+                 vehicle: str = "") -> None:
         self.node, self.steps, self.target = node, steps, np.asarray(target, dtype=float)
+        pre = vehicle.strip("/") + "/" if vehicle.strip("/") else ""
         self.service_timeout, self.episode_timeout = service_timeout, episode_timeout
         self.max_attempts, self.stopping = max_attempts, stopping
         self.wall_times: list[float] = []
         self._episode = LockstepEpisodeMonitor(steps, self.target)
         self._cond = threading.Condition()
-        node.create_subscription(Odometry, names.ODOM, self._on_odom, common.DEEP_QOS)
-        self.param_client = node.create_client(SetParameters, f"{mpc_node}/set_parameters")
-        self.reset_client = node.create_client(Trigger, names.RESET)
+        node.create_subscription(Odometry, pre + names.ODOM, self._on_odom, common.DEEP_QOS)
+        self.param_client = node.create_client(SetParameters, f"{pre}{mpc_node}/set_parameters")
+        self.reset_client = node.create_client(Trigger, pre + names.RESET)
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -120,3 +127,33 @@ class RosEpisodeEvaluator:
             if ep.gap:
                 raise EvaluationFailed("odometry of the episode incomplete (a step was missed)")
             return ep.cost()
+
+
+class VehicleFleet:
+    """One evaluator ``(q, r) -> cost`` over several vehicles: each call flies on a free one.
+
+    Thread-safe: called from up to ``len(evaluators)`` threads at once (a batch), each call
+    takes a vehicle, flies its episode and gives the vehicle back."""
+
+    def __init__(self, evaluators: list[RosEpisodeEvaluator]) -> None:
+        self.evaluators = list(evaluators)
+        self._free: queue.Queue = queue.Queue()
+        for e in self.evaluators:
+            self._free.put(e)
+
+    @property
+    def wall_times(self) -> list[float]:
+        """Wall s of every episode flown, all vehicles."""
+        return [t for e in self.evaluators for t in e.wall_times]
+
+    def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
+        vehicle = self._free.get()
+        try:
+            return vehicle(q, r)
+        finally:
+            self._free.put(vehicle)
+
+    def set_mpc_parameters(self, q: np.ndarray, r: np.ndarray, target: bool = True) -> None:
+        """Set the weights on every vehicle's MPC."""
+        for e in self.evaluators:
+            e.set_mpc_parameters(q, r, target)

@@ -25,17 +25,22 @@ are completed, the learned set flown once for ``summary.json``, the weights appl
 At the end the weights chosen by ``apply_weights`` (best | learned | none) are set on the MPC;
 with ``shutdown_on_finish`` the node then exits. SIGINT / SIGTERM abandon the current episode
 and exit 0 with an INFO line; the checkpoint stays consistent. ``out_dir`` empty (the default):
-``runs/tune_ros`` in the root namespace, ``runs/tune_ros/<ns>`` in a namespace. The parameters
-and their defaults are documented in ``config/tuner.yaml``.
+``runs/tune_ros`` in the root namespace, ``runs/tune_ros/<ns>`` in a namespace. ``vehicles``
+(namespaces relative to the tuner's, e.g. ``[uav1, uav2]``) fly ``batch`` (default: one per
+vehicle) weight sets at once, as ``quad-mpc tune --workers K`` evaluates a batch of K: same
+results. The parameters and their defaults are documented in ``config/tuner.yaml``.
 """
 from __future__ import annotations
 
 import sys
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -48,7 +53,7 @@ from ..suite_plan import default_tune_out
 from . import common, fala_messages, service_call
 from .cli_help import exit_on_help, usage_from_doc
 from .common import LATCHED_QOS, MONITOR_QOS
-from .ros_episode import EvaluationFailed, RosEpisodeEvaluator, TuningStopped  # noqa: F401
+from .ros_episode import EvaluationFailed, RosEpisodeEvaluator, TuningStopped, VehicleFleet  # noqa: F401
 
 NODE_NAME = names.TUNER_NODE
 EPISODE_FIELDS = fala_messages.EPISODE_FIELDS
@@ -91,6 +96,10 @@ class TunerNode(Node):
         self.apply_weights = c.as_choice(d(self, "apply_weights", "best", "weights set at the end"),
                                          "apply_weights", APPLY_CHOICES)
         self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
+        self.vehicles = [str(v) for v in self.declare_parameter(
+            "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
+        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"), "batch", 0) \
+            or max(1, len(self.vehicles))
 
         self.done: Future | None = Future() if self.shutdown_on_finish else None
         self.state = "idle"  # idle | running | stopping | finished | stopped | failed
@@ -100,17 +109,20 @@ class TunerNode(Node):
         self._thread: threading.Thread | None = None
         self._runs = 0
         self._names = automaton_names(self.config)
-        self._evaluate = RosEpisodeEvaluator(self, mpc_node, self.episode_steps, self.target, self.service_timeout,
-                                             self.episode_timeout, self.max_attempts, self._stopping)
+        self._evaluate = VehicleFleet([RosEpisodeEvaluator(
+            self, mpc_node, self.episode_steps, self.target, self.service_timeout, self.episode_timeout,
+            self.max_attempts, self._stopping, vehicle) for vehicle in (self.vehicles or [""])])
+        self._pool = ThreadPoolExecutor(self.batch, "episode") if self.batch > 1 else None
         self._episode_pub = self.create_publisher(Float64MultiArray, names.FALA_EPISODE, MONITOR_QOS)
         self._prob_pub = self.create_publisher(Float64MultiArray, names.FALA_PROBABILITIES, LATCHED_QOS)
         self.create_service(Trigger, names.FALA_START, self._on_start)
         self.create_service(Trigger, names.FALA_STOP, self._on_stop)
-        sn = service_call.service_name
+        sn, fleet = service_call.service_name, self._evaluate.evaluators
         self.get_logger().info(
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} iterations "
-            f"of {self.episode_steps} steps, MPC {sn(self, self._evaluate.param_client)}, plant "
-            f"{sn(self, self._evaluate.reset_client)}" + ("" if self.autostart else "; waiting for fala/start"))
+            f"of {self.episode_steps} steps, batch {self.batch}, MPC "
+            f"{', '.join(sn(self, e.param_client) for e in fleet)}, plant "
+            f"{', '.join(sn(self, e.reset_client) for e in fleet)}" + ("" if self.autostart else "; waiting for fala/start"))
         if self.autostart:
             self._start()
 
@@ -147,7 +159,7 @@ class TunerNode(Node):
             self.out_dir, self._evaluate, seed=self.seed, max_iterations=max_iterations,
             config=self.config, resume=resume, overwrite=self.overwrite and not resume,
             metadata={"evaluator": "ros", "steps": self.episode_steps, "target": self.target.tolist()},
-            on_iteration=self._on_iteration)
+            on_iteration=self._on_iteration, workers=self.batch, executor=self._pool)
 
     def _worker(self, resume: bool) -> None:
         code, log = 0, lambda: common.exit_logger(self, NODE_NAME)
@@ -195,7 +207,9 @@ class TunerNode(Node):
         self.get_logger().info(
             f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, best "
             f"cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, {per:.3f} s per episode "
-            f"through ROS; files in {self.out_dir}")
+            f"through ROS; files in {self.out_dir}" + ("; episodes per vehicle: " + ", ".join(
+                f"{v} {len(e.wall_times)}" for v, e in zip(self.vehicles, self._evaluate.evaluators))
+                if self.vehicles else ""))
         if self.plots:
             from ..plots_tuning import plot_cost, plot_fig2
 
@@ -219,6 +233,8 @@ class TunerNode(Node):
         self._closing.set()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
 
 
 def main(args: list[str] | None = None) -> int:
