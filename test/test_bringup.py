@@ -294,8 +294,11 @@ def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(r
             wait_for(lambda: re.search(r"tuner (\d+)\)", log_path.read_text()), 60, "tuner pid",
                      on_timeout=log_path.read_text)
             pid = int(re.search(r"tuner (\d+)\)", log_path.read_text()).group(1))
-            wait_for(lambda: (out / "history.csv").is_file() and len(_history(out / "history.csv")) >= 2,
-                     90, "two iterations", on_timeout=log_path.read_text)
+            def checkpointed():
+                f = out / "checkpoint.json"  # replaced atomically: never read half-written
+                return f.is_file() and json.loads(f.read_text())["iteration"] >= 2
+
+            wait_for(checkpointed, 90, "two checkpointed iterations", on_timeout=log_path.read_text)
             os.kill(pid, signal.SIGKILL)
             assert proc.wait(timeout=60) == 1
         finally:
