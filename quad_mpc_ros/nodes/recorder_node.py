@@ -21,6 +21,10 @@ Parameters (all read once at start):
       (``/fala/*``); relative names are resolved in the node's namespace
   include_hidden (bool, false): also record hidden topics (a ``_`` name token)
   discovery_period (s, 0.5)
+  settle_time (s, 1.0; 0 = off): at start, subscribe to nothing until the publishers seen in
+      the graph have not changed for this long (at most 5x), so that a recorder started next to
+      running nodes subscribes to all of their topics at once; a lockstep plant holding step 0
+      for it (``min_subscribers``) then loses no topic's first messages (README recipe)
   qos_depth (int, 1000): keep-last depth of the subscriptions, i.e. the burst they buffer
   chunk_size (bytes, 1048576), chunk_interval (s, 1.0): chunk bounds (see mcap_io.writer)
   compression (zstd | lz4 | none, zstd), fsync (bool, false)
@@ -112,6 +116,12 @@ class RecorderNode(Node):
         self._received = 0
         self._failed = False
         self._started = time.monotonic()
+        self._settle = float(p["settle_time"])
+        if self._settle < 0.0:
+            raise ValueError(f"settle_time: must be >= 0 s, got {self._settle}")
+        self._graph_seen: frozenset | None = None
+        self._graph_since = self._started
+        self._settled = self._settle == 0.0
         self.get_logger().info(
             f"recording to {self.output} (topics: {self._topics or 'all'}, exclude: "
             f"{self._exclude or 'none'}, chunk {options.chunk_size} B / {options.chunk_interval_s} s, "
@@ -132,6 +142,7 @@ class RecorderNode(Node):
             "exclude": Parameter.Type.STRING_ARRAY,
             "include_hidden": False,
             "discovery_period": 0.5,
+            "settle_time": 1.0,
             "qos_depth": 1000,
             "chunk_size": 1024 * 1024,
             "chunk_interval": 1.0,
@@ -163,10 +174,24 @@ class RecorderNode(Node):
             return topic in self._topics  # hidden topics only when named explicitly
         return True
 
+    def _graph_settled(self, graph: list) -> bool:
+        """Start-up: True once the publishers in ``graph`` stayed the same for settle_time s."""
+        now = time.monotonic()
+        seen = frozenset((t, self.count_publishers(t)) for t, _ in graph if self.wants(t))
+        if seen != self._graph_seen:
+            self._graph_seen, self._graph_since = seen, now
+        if now - self._graph_since >= self._settle or now - self._started >= 5 * self._settle:
+            self._settled = True
+            self.get_logger().info(f"graph settled: {len(seen)} topics, subscribing")
+        return self._settled
+
     def _discover(self) -> None:
         if self._failed:
             return
-        for topic, types in self.get_topic_names_and_types():
+        graph = self.get_topic_names_and_types()
+        if not self._settled and not self._graph_settled(graph):
+            return
+        for topic, types in graph:
             if not self.wants(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
