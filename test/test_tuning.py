@@ -129,7 +129,7 @@ def test_run_writes_all_files_in_valid_formats(reference_run):
     q, r = fala.most_probable()
     assert summary["learned_q"] == q.tolist() and summary["learned_r"] == r.tolist()
     doc = yaml.safe_load((out / LEARNED_FILE).read_text())
-    assert doc["mpc_guidance"]["ros__parameters"]["q_weights"] == q.tolist()
+    assert doc["/**/mpc_guidance"]["ros__parameters"]["q_weights"] == q.tolist()
     ws = load_weights(out / LEARNED_FILE)
     np.testing.assert_array_equal(ws.q, q)
     np.testing.assert_array_equal(ws.r, r)
