@@ -178,9 +178,12 @@ class TunerNode(Node):
         except Exception as exc:  # noqa: BLE001 - every end is logged, none is silent
             if isinstance(exc, TuningStopped) or self._closing.is_set() or not self.context.ok():
                 self.state = "stopped"  # Ctrl-C / SIGTERM: rclpy's context went down under us
-                ckpt = load_checkpoint(self.out_dir) if (self.out_dir and self._runs) else None
-                log().info(f"tuning interrupted; checkpoint in {self.out_dir} holds "
-                           f"{int(ckpt['iteration']) if ckpt else 0} iterations (resume: true continues)")
+                try:
+                    n = int((load_checkpoint(self.out_dir) or {}).get("iteration", 0))
+                except (ValueError, OSError):
+                    n = 0
+                log().info(f"tuning interrupted; checkpoint in {self.out_dir} holds {n} iterations "
+                           "(resume: true continues)")
             else:
                 self.state, code = "failed", 1
                 what = str(exc) if isinstance(exc, (EvaluationFailed, ValueError, OSError)) \
