@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 import yaml
 from nav_msgs.msg import Odometry
+from ros_node_helpers import Collector
 
 from quad_mpc_ros.commands import bringup
 from quad_mpc_ros.core.episode import run_episode
 from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
-from ros_node_helpers import Collector
 
 REPO = Path(__file__).resolve().parent.parent
 QUAD_MPC = [sys.executable, "-m", "quad_mpc_ros.cli"]
@@ -219,7 +219,7 @@ def test_two_namespaced_lockstep_bringups_keep_their_own_time(ros, tmp_path):
         logs[ns] = open(tmp_path / f"{ns}.log", "w+")
         extra = ["--mpc-params", str(weights)] if ns == "uav2" else []
         procs[ns] = _start(ros, ["bringup", "--namespace", ns] + extra, logs[ns])
-    text = lambda: "\n".join(f"--- {ns}\n" + (tmp_path / f"{ns}.log").read_text() for ns in goals)  # noqa: E731
+    text = lambda: "\n".join(f"--- {ns}\n" + (tmp_path / f"{ns}.log").read_text() for ns in goals)
     try:
         node = ros.node("fleet_probe")
         odom = {ns: Collector(node, Odometry, f"/{ns}/odom") for ns in goals}
@@ -278,8 +278,9 @@ def _history(path):
 def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(ros, tmp_path):
     import re
 
-    from quad_mpc_ros.core.tuning import EpisodeEvaluator, run_tuning
     from ros_helpers import wait_for
+
+    from quad_mpc_ros.core.tuning import EpisodeEvaluator, run_tuning
 
     iterations, steps, seed = 8, 10, 3
     params = tmp_path / "tuner.yaml"
@@ -339,7 +340,12 @@ def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(r
 
 
 def test_plan_namespaced_vehicle_gets_its_clock_and_own_tune_folder(tmp_path):
-    from quad_mpc_ros.suite_plan import BringupOptions, default_tune_out, plan_suite, tuner_out_dir
+    from quad_mpc_ros.suite_plan import (
+        BringupOptions,
+        default_tune_out,
+        plan_suite,
+        tuner_out_dir,
+    )
 
     plan = plan_suite(BringupOptions(namespace="/uav1/", tune=True, resume=True))
     assert [n.node for n in plan] == ["plant", "mpc", "tuner"]

@@ -8,9 +8,9 @@ import io
 import subprocess
 
 import pytest
+from ros_helpers import node_command
 
 from quad_mpc_ros.nodes.cli_help import exit_on_help, wants_help
-from ros_helpers import node_command
 
 
 @pytest.mark.parametrize("executable, needle", [

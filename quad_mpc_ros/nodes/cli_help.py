@@ -11,7 +11,8 @@ Only arguments before ``--ros-args`` count (``--ros-args ... -h`` is not ours to
 from __future__ import annotations
 
 import sys
-from typing import Sequence, TextIO
+from collections.abc import Sequence
+from typing import TextIO
 
 HELP_FLAGS = ("-h", "--help")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import array
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
