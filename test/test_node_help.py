@@ -1,6 +1,6 @@
 """``--help`` on the tuner, recorder and replay executables: usage on stdout, exit 0, no ROS.
 
-(nodes/cli_help.py; mpc_node and plant_node get theirs from the other node branch.)
+(nodes/cli_help.py; mpc_node and plant_node reach it through common.print_help_if_requested.)
 """
 from __future__ import annotations
 

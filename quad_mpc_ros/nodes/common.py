@@ -93,23 +93,18 @@ class ConfigError(ValueError):
 
 
 # ---- main pattern -------------------------------------------------------------------------
-HELP_FLAGS = ("-h", "--help")
-
-
 def print_help_if_requested(args: Sequence[str] | None, usage: str, executable: str) -> bool:
-    """``--help`` / ``-h`` among the arguments before ``--ros-args`` (default ``sys.argv[1:]``):
-    print ``usage`` (e.g. the node module's docstring) under a ``usage:`` line and return True,
-    without touching ROS. Use in ``main``: ``if print_help_if_requested(args, __doc__, exe):
-    return 0``."""
+    """``--help`` / ``-h`` before any ``--ros-args`` in ``args`` (program name first; default
+    ``sys.argv``): print the usage (synopsis + ``usage``, e.g. the module docstring) and return
+    True, without touching ROS. Use in ``main``: ``if print_help_if_requested(args, __doc__,
+    exe): return 0``. Same rules as :func:`.cli_help.exit_on_help`."""
     import sys
 
-    argv = list(sys.argv if args is None else args)
-    if "--ros-args" in argv:
-        argv = argv[: argv.index("--ros-args")]
-    if not any(a in HELP_FLAGS for a in argv):
+    from .cli_help import usage_from_doc, wants_help
+
+    if not wants_help(sys.argv if args is None else args):
         return False
-    print(f"usage: ros2 run quad_mpc_ros {executable} [--ros-args -p NAME:=VALUE "
-          f"--params-file FILE -r __ns:=/NS ...]\n\n{usage.strip()}")
+    sys.stdout.write(usage_from_doc(executable, usage))
     return True
 
 
