@@ -27,21 +27,17 @@ import time
 import numpy as np
 
 from _common import scenario_states, stats_us
+from lean import LeanMpc, error_state
 
 U_TOL = 1e-2  # N / N m: inputs agree within this (OSQP stops at 1e-4 relative residuals;
 # DAQP and Clarabel agree with each other to ~1e-10, OSQP and CVXPY+OSQP within ~1.5e-3 of them)
 
 
-def _qp_data(mpc, x: np.ndarray):
-    """(dX0, q (4N,), lo, hi) of the hard QP for state x toward the origin."""
-    prob = mpc._prob
-    dx0 = mpc.error_state(np.asarray(x, float), np.zeros(4))
-    lo, hi = mpc._bounds(prob, dx0, soft=False)
-    return dx0, prob.f @ dx0, lo, hi
-
-
-def _u_of(mpc, dx0: np.ndarray, g: np.ndarray) -> np.ndarray:
-    return mpc.ue - mpc._prob.k @ dx0 + g[:4]
+def _qp_data(lean, x: np.ndarray):
+    """(dX0, q (4N,), lo, hi) of the hard QP for state x toward the origin (lean matrices,
+    equal to the MPC's to rounding: bench_lean checks the inputs agree)."""
+    dx0 = error_state(np.asarray(x, float))
+    return (dx0, *lean.qp_data(dx0))
 
 
 class _Osqp:
@@ -68,14 +64,16 @@ class _Daqp:
     def __init__(self, h, a, s):
         import daqp
 
-        self.h, self.a, self.m, self.ready = np.ascontiguousarray(h), np.ascontiguousarray(a), daqp.Model(), False
+        # set up here, OUTSIDE the timed calls (bounds inactive, as core.qp.DaqpBackend does);
+        # before issue 12 the set-up ran inside the first timed call
+        self.m = daqp.Model()
+        m = a.shape[0]
+        self.m.setup(np.ascontiguousarray(h), np.zeros(h.shape[0]), np.ascontiguousarray(a),
+                     np.full(m, 1e30), np.full(m, -1e30))
+        self.m.settings = {"iter_limit": int(s.max_iter)}
 
     def __call__(self, q, lo, hi):
-        if not self.ready:
-            self.m.setup(self.h, q, self.a, hi, lo)
-            self.ready = True
-        else:
-            self.m.update(f=q, bupper=hi, blower=lo)
+        self.m.update(f=q, bupper=hi, blower=lo)
         x, _f, flag, _info = self.m.solve()
         return x if flag in (1, 2) else None
 
@@ -90,14 +88,11 @@ class _ProxQp:
         self.qp = proxqp.dense.QP(n, 0, m)
         self.qp.settings.eps_abs = 1e-6
         self.qp.settings.max_iter = 10000
-        self.h, self.a, self.ready = h, a, False
+        # initialised here, outside the timed calls (bounds inactive)
+        self.qp.init(h, np.zeros(n), None, None, a, np.full(m, -1e30), np.full(m, 1e30))
 
     def __call__(self, q, lo, hi):
-        if not self.ready:
-            self.qp.init(self.h, q, None, None, self.a, lo, hi)
-            self.ready = True
-        else:
-            self.qp.update(g=q, l=lo, u=hi)
+        self.qp.update(g=q, l=lo, u=hi)
         self.qp.solve()
         return np.array(self.qp.results.x)
 
@@ -125,10 +120,11 @@ class _Clarabel:
 class _Cvxpy:
     name = "cvxpy_osqp"
 
-    def __init__(self, mpc, s):
+    def __init__(self, prob, s):
         import cvxpy as cp
+        from quad_mpc_ros.core.params import QuadParams
 
-        prob, lim, mg = mpc._prob, mpc.params.limits, mpc.ue[0]
+        lim, mg = QuadParams().limits, prob.ue[0]
         n4 = prob.h.shape[0]
         self.cp, self.s = cp, s
         self.g = cp.Variable(n4)
@@ -192,13 +188,13 @@ def run(quick: bool = False) -> dict:
                         mpc_d[i] = sol.u.copy()
         ref_u = np.array(ref_u)
         maxdev["mpc_solve_daqp"] = float(max(np.abs(mpc_d[i] - ref_u[i]).max() for i in mpc_d))
-        m = MPC(q=q, r=r)
+        m = LeanMpc(q, r)
         data = [_qp_data(m, x) for x in states]
-        a = np.vstack([m._prob.cu, m._prob.cs])
-        s = m.options.qp
+        a = m.a_qp
+        s = MpcOptions().qp
         qp_steps = [i for i, meth in enumerate(methods) if meth == "qp"]
         cands = [lambda: _Cvxpy(m, s)] + [
-            (lambda f=f: f(m._prob.h, a, s)) for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])
+            (lambda f=f: f(m.h, a, s)) for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])
         ]
         names = ["cvxpy_osqp"] + [f.name for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])]
         for label, make in zip(names, cands):
@@ -216,7 +212,7 @@ def run(quick: bool = False) -> dict:
                         if g is None or not np.all(np.isfinite(g)):
                             nfail += 1
                             continue
-                        dev = max(dev, float(np.abs(_u_of(m, dx0, np.asarray(g)) - ref_u[i]).max()))
+                        dev = max(dev, float(np.abs(m.u_of(dx0, np.asarray(g)) - ref_u[i]).max()))
             maxdev[label], fails[label] = dev, nfail
         st = {k: stats_us(v) for k, v in samples.items()}
         st_qp = {k: stats_us(v) for k, v in qp_only.items()}

@@ -138,6 +138,197 @@ def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
     }
 
 
+#: Executors the bare ping-pong can run with (``--executor``): rclpy's default, the C++
+#: EventsExecutor (rclpy.experimental), and a hand-written loop around one reused wait set.
+PINGPONG_EXECUTORS = ("single", "events", "waitset")
+
+
+def _qos():
+    """The control topics' QoS of the project (reliable, keep last 100), or the same literal."""
+    try:
+        from quad_mpc_ros.nodes.common import CONTROL_QOS
+
+        return CONTROL_QOS
+    except Exception:  # noqa: BLE001 - nodes module rewritten: the same profile by hand
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+class _WaitSetLoop:
+    """A minimal executor: one rcl wait set built once for the given subscriptions and reused
+    every iteration (no per-spin rebuild of the entity list, no tasks, no futures).
+
+    ``spin_once(timeout_s)`` waits once and runs the callback of every subscription with a
+    message ready (taking all queued messages)."""
+
+    def __init__(self, node, subs) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._rclpy = _rclpy
+        self.subs = list(subs)
+        self.ctx = node.context
+        self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, self.ctx.handle)
+
+    def spin_once(self, timeout_s: float) -> None:
+        ws = self.ws
+        ws.clear_entities()
+        for s in self.subs:
+            ws.add_subscription(s.handle)
+        ws.wait(int(timeout_s * 1e9))
+        for i, s in enumerate(self.subs):
+            if ws.is_ready("subscription", i):
+                while True:
+                    got = s.handle.take_message(s.msg_type, s.raw)
+                    if got is None:
+                        break
+                    s.callback(got[0])
+
+
+def _make_spinner(kind: str, node, subs):
+    """(spin_once(timeout_s), close()) for executor ``kind`` (PINGPONG_EXECUTORS)."""
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        return (lambda t: ex.spin_once(timeout_sec=t)), ex.shutdown
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        ex = EventsExecutor()
+        ex.add_node(node)
+        return (lambda t: ex.spin_once(timeout_sec=t)), ex.shutdown
+    if kind == "waitset":
+        loop = _WaitSetLoop(node, subs)
+        return loop.spin_once, (lambda: None)
+    raise ValueError(f"executor must be one of {PINGPONG_EXECUTORS}, got {kind!r}")
+
+
+def _pp_echo(kind: str, timeout: float) -> None:
+    """Child process: answers every Odometry on ``odom`` with a WrenchStamped (same stamp) on
+    ``cmd/wrench`` - the MPC node's messages with no work in between. Ends on ``pp_stop``."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Empty
+
+    rclpy.init()
+    node = rclpy.create_node("pp_echo")
+    pub = node.create_publisher(WrenchStamped, "cmd/wrench", _qos())
+    out = WrenchStamped()
+    stop = [False]
+
+    def on_odom(m: Odometry) -> None:
+        out.header.stamp = m.header.stamp
+        out.wrench.force.z = m.pose.pose.position.z  # depends on the input, as a command does
+        pub.publish(out)
+
+    subs = [node.create_subscription(Odometry, "odom", on_odom, _qos()),
+            node.create_subscription(Empty, "pp_stop", lambda _m: stop.__setitem__(0, True), 10)]
+    spin, close = _make_spinner(kind, node, subs)
+    end = time.monotonic() + timeout
+    while not stop[0] and time.monotonic() < end:
+        spin(0.2)
+    close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _pp_driver(n: int, kind: str, timeout: float, pids: list[int] | None = None) -> dict:
+    """Child process: the plant's side of a bare lockstep ping-pong: publish Odometry k, wait
+    for WrenchStamped k, repeat ``n`` times; round trip per step and CPU per step of both."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Empty
+
+    rclpy.init()
+    node = rclpy.create_node("pp_driver")
+    pub = node.create_publisher(Odometry, "odom", _qos())
+    stop_pub = node.create_publisher(Empty, "pp_stop", 10)
+    got = [-1]
+
+    def on_cmd(m: WrenchStamped) -> None:
+        got[0] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+    subs = [node.create_subscription(WrenchStamped, "cmd/wrench", on_cmd, _qos())]
+    spin, close = _make_spinner(kind, node, subs)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not (pub.get_subscription_count() >= 1
+                                          and subs[0].get_publisher_count() >= 1):
+        spin(0.05)
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = "world", "base_link"
+
+    def one(k: int) -> bool:
+        ns = k * DT_NS
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.pose.pose.position.z = -6.5 + 1e-3 * k
+        pub.publish(msg)
+        while got[0] != ns:
+            if time.monotonic() > end:
+                return False
+            spin(1.0)
+        return True
+
+    ok = all(one(k) for k in range(3))  # warm-up (the first exchange may wait for discovery)
+    rtt = []
+    cpu0 = _cpu_s([os.getpid(), *(pids or [])])
+    t_start = time.perf_counter()
+    for k in range(3, 3 + n):
+        if not ok:
+            break
+        t0 = time.perf_counter()
+        ok = one(k)
+        rtt.append(time.perf_counter() - t0)
+    wall = time.perf_counter() - t_start
+    cpu = [(b - a) * 1e3 / max(n, 1) for a, b in zip(cpu0, _cpu_s([os.getpid(), *(pids or [])]))]
+    for _ in range(3):
+        stop_pub.publish(Empty())
+        spin(0.01)
+    close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    if not ok:
+        return {"available": False, "reason": f"ping-pong ({kind}) stalled after {len(rtt)} of {n}"}
+    return {"available": True, "executor": kind, "steps": n, "wall_s": wall,
+            "step_ms_mean": wall * 1e3 / n, "round_trip_ms": _stats_ms(rtt),
+            "cpu_ms_per_step": dict(zip(("driver", "echo"), cpu))}
+
+
+def run_pingpong(n: int, kind: str = "single", driver_kind: str | None = None) -> dict:
+    """One bare ping-pong of ``n`` exchanges between two fresh processes on a private graph
+    (echo with executor ``kind``, driver with ``driver_kind``, default the same)."""
+    claim = _domain()
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(claim.domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    me = str(Path(__file__).resolve())
+    echo = subprocess.Popen([sys.executable, me, "--pp-echo", kind, str(60 + n * 0.05)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        child = subprocess.run([sys.executable, me, "--pp-driver", str(n), driver_kind or kind,
+                                str(echo.pid)], env=env, capture_output=True, text=True,
+                               timeout=90 + n * 0.05)
+        if child.returncode != 0:
+            return {"available": False, "reason": f"driver failed: {child.stderr[-400:]}"}
+        res = json.loads(child.stdout.strip().splitlines()[-1])
+    except subprocess.TimeoutExpired:
+        res = {"available": False, "reason": "ping-pong timed out"}
+    finally:
+        try:
+            echo.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            echo.terminate()
+            echo.wait(timeout=10)
+        claim.release()
+    res["echo_executor"] = kind
+    return res
+
+
 def _domain():
     sys.path.insert(0, str(HERE.parent / "test"))
     try:
@@ -291,7 +482,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) >= 3 and sys.argv[1] == "--probe":
+    if len(sys.argv) >= 3 and sys.argv[1] == "--pp-echo":
+        _pp_echo(sys.argv[2], float(sys.argv[3]))
+    elif len(sys.argv) >= 3 and sys.argv[1] == "--pp-driver":
+        print(json.dumps(_pp_driver(int(sys.argv[2]), sys.argv[3], timeout=60 + int(sys.argv[2]) * 0.05,
+                                    pids=[int(a) for a in sys.argv[4:]])))
+    elif len(sys.argv) >= 3 and sys.argv[1] == "--probe":
         print(json.dumps(_probe(int(sys.argv[2]), timeout=60 + int(sys.argv[2]) * 0.3,
                                 pids=[int(a) for a in sys.argv[3:]])))
     else:
