@@ -353,25 +353,63 @@ VARIANTS = {"defaults": [], "no_path_no_perturbation": ["publish_path:=false",
                                                          "publish_perturbation:=false"]}
 
 
-def run(quick: bool = False, steps: int | None = None, repeat: int = 1,
+def run(quick: bool = False, steps: int | None = None, repeat: int | None = None,
         baseline: str | None = None) -> dict:
-    """Run benchmark 4 for each of VARIANTS; returns {"variants": {name: figures}}.
+    """Run benchmark 4 for each of VARIANTS and the bare ping-pong, alternated; returns
+    {"variants": {name: figures}, "pingpong": {executor: figures}, "ratios": {...}}.
 
-    ``steps``: episode length (default 1000, 50 if ``quick``); ``repeat``: runs per variant
-    (alternated; the figures are the medians, every run is kept under ``runs``);
+    ``steps``: episode length (default 1000, 50 if ``quick``); ``repeat``: rounds (default 3,
+    1 if ``quick``; the figures are the medians, every run is kept under ``runs``);
     ``baseline``: also run the package copy in that folder, alternately, as ``<variant>@baseline``.
+    Per round: ping-pong (each of PINGPONG_EXECUTORS), then each variant, so the project's loop
+    and its transport limit are measured side by side.
     """
     n = steps if steps is not None else (50 if quick else 1000)
+    repeat = repeat if repeat is not None else (1 if quick else 3)
     codes = [("", None)] + ([("@baseline", baseline)] if baseline else [])
     runs: dict[str, list[dict]] = {}
+    pp: dict[str, list[dict]] = {}
     for _ in range(repeat):
+        for kind in PINGPONG_EXECUTORS:
+            pp.setdefault(kind, []).append(run_pingpong(n, kind))
         for name, params in VARIANTS.items():
             for suffix, path in codes:
                 r = _run_one(n, params, path)
                 if not r.get("available") and "importable" in r.get("reason", ""):
                     return {"variants": {}, "available": False, "reason": r["reason"]}
                 runs.setdefault(name + suffix, []).append(r)
-    return {"variants": {k: _median_of(v) for k, v in runs.items()}}
+    out = {"variants": {k: _median_of(v) for k, v in runs.items()},
+           "pingpong": {k: _median_pp(v) for k, v in pp.items()}}
+    out["ratios"] = _ratios(out)
+    return out
+
+
+def _median_pp(runs: list[dict]) -> dict:
+    """Medians of the ping-pong figures over rounds (every run kept under ``runs``)."""
+    import numpy as np
+
+    ok = [r for r in runs if r.get("available")]
+    if not ok:
+        return runs[-1]
+    out = dict(ok[0])
+    out["step_ms_mean"] = float(np.median([r["step_ms_mean"] for r in ok]))
+    out["round_trip_ms"] = {k: float(np.median([r["round_trip_ms"][k] for r in ok]))
+                            for k in ("p50", "p99", "mean", "max")}
+    out["cpu_ms_per_step"] = {k: float(np.median([r["cpu_ms_per_step"][k] for r in ok]))
+                              for k in ok[0]["cpu_ms_per_step"]}
+    out["runs"] = runs
+    return out
+
+
+def _ratios(res: dict) -> dict:
+    """Project lockstep step (wall per simulated step) over the bare ping-pong's (mean)."""
+    out = {}
+    ref = res["pingpong"].get("single", {})
+    for name, r in res["variants"].items():
+        if r.get("available") and ref.get("available"):
+            step_ms = DT_NS * 1e-6 / r["real_time_factor"]
+            out[f"lockstep_{name}_over_pingpong_single"] = step_ms / ref["step_ms_mean"]
+    return out
 
 
 def _median_of(runs: list[dict]) -> dict:
@@ -463,6 +501,16 @@ def table(result: dict) -> str:
         rows.append(f"| {name} | {r['real_time_factor']:.1f}x | {lat['p50']:.2f} | "
                     f"{lat['p99']:.2f} | {cpu.get('plant_node', float('nan')):.2f}, "
                     f"{cpu.get('mpc_node', float('nan')):.2f} | {len(r.get('runs', [r]))} |")
+    for kind, r in result.get("pingpong", {}).items():
+        if not r.get("available"):
+            rows.append(f"| bare ping-pong ({kind}) | n/a: {r.get('reason', '')} | | | |")
+            continue
+        rt, cpu = r["round_trip_ms"], r["cpu_ms_per_step"]
+        rows.append(f"| bare ping-pong ({kind}) | {DT_NS * 1e-6 / r['step_ms_mean']:.1f}x | "
+                    f"{rt['p50']:.2f} | {rt['p99']:.2f} | {cpu['driver']:.2f}, {cpu['echo']:.2f} | "
+                    f"{len(r.get('runs', [r]))} |")
+    for k, v in result.get("ratios", {}).items():
+        rows.append(f"| {k} | {v:.2f}x | | | | |")
     return "\n".join(rows)
 
 
@@ -471,9 +519,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="ROS lockstep benchmark (side by side)")
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--pingpong", default=None, metavar="EXECUTOR",
+                    help=f"only the bare ping-pong with this executor ({', '.join(PINGPONG_EXECUTORS)})")
     ap.add_argument("--baseline", default=None, help="folder holding a quad_mpc_ros copy")
     ap.add_argument("--json", default=None, help="also write the result here")
     a = ap.parse_args(argv)
+    if a.pingpong:
+        res = {"pingpong": {a.pingpong: _median_pp([run_pingpong(a.steps, a.pingpong)
+                                                   for _ in range(a.repeat)])}}
+        print(json.dumps(res, indent=1))
+        return 0
     res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline)
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")

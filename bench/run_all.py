@@ -1,6 +1,6 @@
 """``make bench``: run every benchmark, write ``results.json`` and ``RESULTS.md``, print the table.
 
-Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,tuning,ros]``
+Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,lean,tuning,ros]``
 (default DIR: this folder). ``--quick`` is a fast smoke run (few states and repetitions, a short
 tuning run, 50 ROS steps): its numbers are not meant to be quoted.
 
@@ -26,7 +26,7 @@ sys.path.insert(0, str(HERE))
 
 from _common import machine_info  # noqa: E402
 
-BENCHES = ("mpc", "episode", "tuning", "ros")
+BENCHES = ("mpc", "episode", "lean", "tuning", "ros")
 
 #: (label, target text, predicate on the value or None)
 TARGETS = {
@@ -35,8 +35,14 @@ TARGETS = {
     "overhead": ("<= 1.5x", lambda v: v <= 1.5),
     "episode": ("<= 30 ms", lambda v: v <= 30.0),
     "fala": ("<= 60 s", lambda v: v <= 60.0),
-    "rtf": (">= 50x", lambda v: v >= 50.0),
-    "latency": ("<= 3 ms", lambda v: v <= 3.0),
+    # issue 12 (speed to the limit): ratios against lean references measured in the same run
+    "rtf": (">= 100x", lambda v: v >= 100.0),
+    "latency": ("<= 1 ms", lambda v: v <= 1.0),
+    "cf_ratio": ("<= 2x", lambda v: v <= 2.0),
+    "qp_ratio": ("<= 1.3x", lambda v: v <= 1.3),
+    "aggr_p99": ("<= 300 us", lambda v: v <= 300.0),
+    "episode_ratio": ("<= 1.3x", lambda v: v <= 1.3),
+    "ros_ratio": ("<= 2x", lambda v: v <= 2.0),
 }
 
 
@@ -110,6 +116,7 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
                 None, "{:.2f}")
             add("MPC set-up, default BLAS threads / 1 thread", b["build_default_over_1thread"], "x",
                 None, "{:.2f}")
+    _lean_rows(results.get("lean") or {}, add, rows)
     tu = results.get("tuning") or {}
     if tu.get("available"):
         label = "FALA run to convergence" if tu["converged"] else (
@@ -136,9 +143,49 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
                 "latency", "{:.2f}")
         else:
             rows.append((f"ROS lockstep, {variant}", "not measurable: " + r.get("reason", ""), "", ""))
+    for kind, r in (ros.get("pingpong") or {}).items():
+        if r.get("available"):
+            rt = r["round_trip_ms"]
+            rows.append((f"bare rclpy ping-pong ({kind} executor), step mean / round trip p50 / p99",
+                         f"{r['step_ms_mean']:.3f} / {rt['p50']:.3f} / {rt['p99']:.3f} ms", "", ""))
+        else:
+            rows.append((f"bare rclpy ping-pong ({kind})", "not measurable: " + r.get("reason", ""),
+                         "", ""))
+    for key, v in (ros.get("ratios") or {}).items():
+        add(f"ROS {key.replace('_', ' ')} (step wall)", v, "x", "ros_ratio", "{:.2f}")
     if ros and not ros.get("variants"):
         rows.append(("ROS lockstep", "not measurable: " + ros.get("reason", ""), "", ""))
     return rows
+
+
+def _lean_rows(lean: dict, add, rows: list) -> None:
+    """Rows of benchmark 5 (bench_lean): the project against the lean references."""
+    for scen, s in (lean.get("steps") or {}).items():
+        t, ra, ok = s["timings"], s["ratios"], s["inputs_agree"]
+        if t["mpc_cf"]["n"]:
+            rows.append((f"closed-form step p50 MPC.solve / lean reference, {scen} "
+                         f"(inputs equal to 1e-13: {ok['closed_form']})",
+                         f"{t['mpc_cf']['p50_us']:.1f} / {t['lean_cf']['p50_us']:.1f} us", "", ""))
+            add(f"closed-form step MPC.solve / lean (p50), {scen}",
+                ra["closed_form_mpc_over_lean_p50"], "x", "cf_ratio", "{:.2f}")
+        if t["mpc_qp"]["n"]:
+            rows.append((f"QP step p50 MPC.solve / lean / bare DAQP, {scen} ({t['mpc_qp']['n']} "
+                         f"QP solves; agree: {ok['qp_bare'] and ok['qp_lean']})",
+                         f"{t['mpc_qp']['p50_us']:.1f} / {t['lean_qp']['p50_us']:.1f} / "
+                         f"{t['bare_daqp_qp']['p50_us']:.1f} us", "", ""))
+            add(f"QP step MPC.solve / bare DAQP (p50, set-up outside), {scen}",
+                ra["qp_mpc_over_bare_daqp_p50"], "x", "qp_ratio", "{:.2f}")
+            add(f"QP step lean / bare DAQP (p50), {scen}", ra["qp_lean_over_bare_daqp_p50"], "x",
+                None, "{:.2f}")
+        if scen == "aggressive":
+            add("MPC.solve all-step p99, aggressive", t["mpc_all"]["p99_us"], " us", "aggr_p99")
+    for scen, e in (lean.get("episodes") or {}).items():
+        rows.append((f"episode 150 steps p50 run_episode / lean, {scen} (costs equal to 1e-12: "
+                     f"{e['costs_agree']}, rel. {e['cost_rel_difference']:.1e})",
+                     f"{e['project']['p50_us'] / 1e3:.2f} / {e['lean']['p50_us'] / 1e3:.2f} ms",
+                     "", ""))
+        add(f"episode run_episode / lean (p50, build included), {scen}", e["ratio_p50"], "x",
+            "episode_ratio", "{:.2f}")
 
 
 def markdown(results: dict) -> str:
@@ -186,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
         elif name == "episode":
             import bench_episode
             results["episode"] = bench_episode.run(args.quick)
+        elif name == "lean":
+            import bench_lean
+            results["lean"] = bench_lean.run(args.quick)
         elif name == "tuning":
             import bench_tuning
             results["tuning"] = bench_tuning.run(args.quick, budget_s=args.tuning_budget)

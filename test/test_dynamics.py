@@ -127,3 +127,66 @@ def test_step_equals_rk4_on_state_derivative(params, rng):
         np.testing.assert_allclose(
             step(x, u, params, dt, substeps, f_ext), s, rtol=1e-13, atol=1e-13
         )
+
+
+def _textbook_rk4(x, u, params, dt, substeps, f_ext):
+    """Textbook RK4 on ``state_derivative`` in numpy (the grouping of the definition)."""
+    h = dt / substeps
+    s = np.array(x, dtype=float)
+    for _ in range(substeps):
+        k1 = state_derivative(s, u, params, f_ext)
+        k2 = state_derivative(s + 0.5 * h * k1, u, params, f_ext)
+        k3 = state_derivative(s + 0.5 * h * k2, u, params, f_ext)
+        k4 = state_derivative(s + h * k3, u, params, f_ext)
+        s = s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return s
+
+
+def test_step_is_bitwise_textbook_rk4(params, rng):
+    """The inlined RK4 of ``step`` gives bit for bit the textbook RK4 on eqs. 4-5 (so the ROS
+    lockstep flight and the offline episode agree to the last digit whatever path they use)."""
+    for i in range(300):
+        scale = (0.01, 1.0, 10.0)[i % 3]
+        x = rng.normal(size=12) * scale
+        u = rng.normal(size=4) * [5.0, 1.0, 1.0, 0.1] + [params.m * params.g, 0, 0, 0]
+        f_ext = None if i % 2 else rng.normal(size=3)
+        dt, substeps = float((0.1, 0.05, 0.01)[i % 3]), int(rng.integers(1, 6))
+        ref = _textbook_rk4(x, u, params, dt, substeps, np.zeros(3) if f_ext is None else f_ext)
+        got = step(x, u, params, dt, substeps, f_ext)
+        assert got.tobytes() == ref.tobytes(), (i, got - ref)
+
+
+def test_float_plant_is_bitwise_step_along_paper_episode(params):
+    """``Plant`` and ``step_floats`` (state kept as floats) reproduce ``step`` bit for bit
+    along the paper episode's inputs, and the episode's states are textbook RK4."""
+    from quad_mpc_ros.core.dynamics import Plant, step_floats
+    from quad_mpc_ros.core.episode import run_episode
+    from quad_mpc_ros.core.weights import PAPER_LEARNED
+
+    ep = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=60)
+    plant = Plant(params, params.dt, 4, x0=ep.states[0])
+    floats = ep.states[0].tolist()
+    for k, u in enumerate(ep.inputs):
+        ref = _textbook_rk4(ep.states[k], u, params, params.dt, 4, np.zeros(3))
+        assert ep.states[k + 1].tobytes() == ref.tobytes()
+        plant.step(u)
+        floats = step_floats(floats, u.tolist(), params, params.dt, 4)
+        assert plant.state.tobytes() == ref.tobytes()
+        assert np.array(floats).tobytes() == ref.tobytes()
+
+
+def test_float_plant_validates(params):
+    from quad_mpc_ros.core.dynamics import Plant
+
+    with pytest.raises(ValueError, match="dt"):
+        Plant(params, dt=0.0)
+    with pytest.raises(ValueError, match="substeps"):
+        Plant(params, substeps=0)
+    plant = Plant(params)
+    with pytest.raises(ValueError, match="shape"):
+        plant.reset(np.zeros(11))
+    with pytest.raises(ValueError, match="u must"):
+        plant.step(np.zeros(3))
+    with pytest.raises(ValueError, match="f_ext"):
+        plant.step([17.0, 0.0, 0.0, 0.0], f_ext=np.array([np.nan, 0.0, 0.0]))
+    assert plant.step([params.m * params.g, 0.0, 0.0, 0.0])[8] == pytest.approx(0.0, abs=1e-15)

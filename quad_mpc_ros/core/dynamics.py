@@ -92,6 +92,7 @@ def step(
     x: (12,) state; u: (4,) input; dt: step length (s), default ``p.dt``; f_ext: optional (3,)
     external world-frame force (N), held over the step. Returns the (12,) state.
     Non-finite values propagate (the caller decides what divergence means).
+    Raises ValueError on bad shapes, a non-positive ``dt`` or ``substeps``, or a bad ``f_ext``.
     """
     x, u = _check(x, u)
     if dt is None:
@@ -102,12 +103,77 @@ def step(
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     h = dt / substeps
     fe = _force(f_ext)
-    return np.array(_rk4(x.tolist(), tuple(u.tolist()), p, fe, h, int(substeps)))
+    return np.array(_rk4(x.tolist(), u.tolist(), p, fe, h, int(substeps)))
+
+
+def step_floats(
+    s: list[float],
+    u: list[float] | tuple[float, ...],
+    p: QuadParams,
+    dt: float,
+    substeps: int = 4,
+    f_ext: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> list[float]:
+    """:func:`step` on plain floats, for trusted loops that keep the state as floats between
+    steps (no validation, no numpy): bitwise the same result as ``step`` for the same values.
+
+    s: 12 floats (state); u: 4 floats (input); dt (s) > 0; substeps >= 1; f_ext: 3 floats (N).
+    Returns a new list of 12 floats. The caller guarantees the shapes and values.
+    """
+    return _rk4(s, u, p, f_ext, dt / substeps, substeps)
+
+
+class Plant:
+    """The nonlinear plant with its state kept as 12 Python floats between steps.
+
+    For loops that step the plant many times (episodes, the ROS plant): no array is built per
+    step unless :attr:`state` is read. Bitwise the same trajectory as repeated :func:`step`.
+    params: model; dt: step (s, default ``params.dt``); substeps: RK4 sub-steps per step;
+    x0: (12,) initial state (default zeros). Raises ValueError on bad arguments.
+    """
+
+    def __init__(self, params: QuadParams = QuadParams(), dt: float | None = None,
+                 substeps: int = 4, x0: np.ndarray | None = None) -> None:
+        dt = params.dt if dt is None else dt
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.params, self.dt, self.substeps = params, float(dt), int(substeps)
+        self._h = self.dt / self.substeps
+        self.floats: list[float] = [0.0] * N_STATE
+        if x0 is not None:
+            self.reset(x0)
+
+    def reset(self, x: np.ndarray) -> None:
+        """Set the state to x (12,). Raises ValueError on a bad shape."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (N_STATE,):
+            raise ValueError(f"x must have shape (12,), got {x.shape}")
+        self.floats = x.tolist()
+
+    @property
+    def state(self) -> np.ndarray:
+        """(12,) current state (a new array)."""
+        return np.array(self.floats)
+
+    def step(self, u, f_ext: np.ndarray | None = None) -> list[float]:
+        """Advance one step with input u (4 floats or (4,) array) held; returns the new state
+        as 12 floats (also kept in :attr:`floats`). Raises ValueError on a bad shape."""
+        if isinstance(u, np.ndarray):
+            if u.shape != (N_INPUT,):
+                raise ValueError(f"u must have shape (4,), got {u.shape}")
+            u = u.tolist()
+        elif len(u) != N_INPUT:
+            raise ValueError(f"u must have 4 entries, got {len(u)}")
+        fe = (0.0, 0.0, 0.0) if f_ext is None else _force(f_ext)
+        self.floats = _rk4(self.floats, u, self.params, fe, self._h, self.substeps)
+        return self.floats
 
 
 def _rk4(
     s: list[float],
-    u: tuple[float, float, float, float],
+    u,
     p: QuadParams,
     fe: tuple[float, float, float],
     h: float,
@@ -116,8 +182,9 @@ def _rk4(
     """``substeps`` classical RK4 steps of length ``h`` (s) on plain floats (state list (12,)).
 
     The same arithmetic as :func:`_deriv` and the RK4 update, operation for operation (results
-    are bitwise equal), with the input-dependent terms hoisted out of the stages and no
-    per-stage list building: the plant step is dominated by interpreter overhead.
+    are bitwise equal), with the input-dependent terms hoisted out of the stages. The four
+    stages of eqs. 4-5 are written out inline (no per-stage call, tuple or list): the plant
+    step is dominated by interpreter overhead, so this is what makes it cheap.
     """
     x, y, z, phi, theta, psi, xd, yd, zd, phid, thetad, psid = s
     u1, u2, u3, u4 = u
@@ -130,47 +197,61 @@ def _rk4(
     b_phi, b_theta, b_psi = u2 * p.l / ix, u3 * p.l / iy, u4 / iz
     cos, sin = math.cos, math.sin
     hh, h6 = 0.5 * h, h / 6.0
-
-    def acc(ph, th, ps, vx, vy, vz, wp, wt, ws):  # eqs. 4-5: (xdd, ydd, zdd, phidd, ...)
-        cphi, sphi = cos(ph), sin(ph)
-        cth, sth = cos(th), sin(th)
-        cpsi, spsi = cos(ps), sin(ps)
-        return (
-            a * (cpsi * sth * cphi + spsi * sphi) - cx * vx + fx,
-            a * (spsi * sth * cphi - cpsi * sphi) - cy * vy + fy,
-            a * (cth * cphi) - g - cz * vz + fz,
-            c_phi * wt * ws / ix + b_phi,
-            c_theta * wp * ws / iy + b_theta,
-            c_psi * wp * wt / iz + b_psi,
-        )
-
     for _ in range(substeps):
-        # k1 (velocities are the derivative of positions / angles)
-        a1 = acc(phi, theta, psi, xd, yd, zd, phid, thetad, psid)
-        # k2 at s + h/2 k1
-        v2 = (xd + hh * a1[0], yd + hh * a1[1], zd + hh * a1[2],
-              phid + hh * a1[3], thetad + hh * a1[4], psid + hh * a1[5])
-        a2 = acc(phi + hh * phid, theta + hh * thetad, psi + hh * psid, *v2)
-        # k3 at s + h/2 k2
-        v3 = (xd + hh * a2[0], yd + hh * a2[1], zd + hh * a2[2],
-              phid + hh * a2[3], thetad + hh * a2[4], psid + hh * a2[5])
-        a3 = acc(phi + hh * v2[3], theta + hh * v2[4], psi + hh * v2[5], *v3)
-        # k4 at s + h k3
-        v4 = (xd + h * a3[0], yd + h * a3[1], zd + h * a3[2],
-              phid + h * a3[3], thetad + h * a3[4], psid + h * a3[5])
-        a4 = acc(phi + h * v3[3], theta + h * v3[4], psi + h * v3[5], *v4)
-        x = x + h6 * (xd + 2.0 * v2[0] + 2.0 * v3[0] + v4[0])
-        y = y + h6 * (yd + 2.0 * v2[1] + 2.0 * v3[1] + v4[1])
-        z = z + h6 * (zd + 2.0 * v2[2] + 2.0 * v3[2] + v4[2])
-        phi = phi + h6 * (phid + 2.0 * v2[3] + 2.0 * v3[3] + v4[3])
-        theta = theta + h6 * (thetad + 2.0 * v2[4] + 2.0 * v3[4] + v4[4])
-        psi = psi + h6 * (psid + 2.0 * v2[5] + 2.0 * v3[5] + v4[5])
-        xd = xd + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
-        yd = yd + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
-        zd = zd + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
-        phid = phid + h6 * (a1[3] + 2.0 * a2[3] + 2.0 * a3[3] + a4[3])
-        thetad = thetad + h6 * (a1[4] + 2.0 * a2[4] + 2.0 * a3[4] + a4[4])
-        psid = psid + h6 * (a1[5] + 2.0 * a2[5] + 2.0 * a3[5] + a4[5])
+        # stage k1 at s: eqs. 4-5 (velocities are the derivative of positions / angles)
+        cphi, sphi, cth, sth, cpsi, spsi = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
+        ax1 = a * (cpsi * sth * cphi + spsi * sphi) - cx * xd + fx
+        ay1 = a * (spsi * sth * cphi - cpsi * sphi) - cy * yd + fy
+        az1 = a * (cth * cphi) - g - cz * zd + fz
+        ap1 = c_phi * thetad * psid / ix + b_phi
+        at1 = c_theta * phid * psid / iy + b_theta
+        as1 = c_psi * phid * thetad / iz + b_psi
+        # stage k2 at s + h/2 k1
+        vx2, vy2, vz2 = xd + hh * ax1, yd + hh * ay1, zd + hh * az1
+        wp2, wt2, ws2 = phid + hh * ap1, thetad + hh * at1, psid + hh * as1
+        ph, th, ps = phi + hh * phid, theta + hh * thetad, psi + hh * psid
+        cphi, sphi, cth, sth, cpsi, spsi = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
+        ax2 = a * (cpsi * sth * cphi + spsi * sphi) - cx * vx2 + fx
+        ay2 = a * (spsi * sth * cphi - cpsi * sphi) - cy * vy2 + fy
+        az2 = a * (cth * cphi) - g - cz * vz2 + fz
+        ap2 = c_phi * wt2 * ws2 / ix + b_phi
+        at2 = c_theta * wp2 * ws2 / iy + b_theta
+        as2 = c_psi * wp2 * wt2 / iz + b_psi
+        # stage k3 at s + h/2 k2
+        vx3, vy3, vz3 = xd + hh * ax2, yd + hh * ay2, zd + hh * az2
+        wp3, wt3, ws3 = phid + hh * ap2, thetad + hh * at2, psid + hh * as2
+        ph, th, ps = phi + hh * wp2, theta + hh * wt2, psi + hh * ws2
+        cphi, sphi, cth, sth, cpsi, spsi = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
+        ax3 = a * (cpsi * sth * cphi + spsi * sphi) - cx * vx3 + fx
+        ay3 = a * (spsi * sth * cphi - cpsi * sphi) - cy * vy3 + fy
+        az3 = a * (cth * cphi) - g - cz * vz3 + fz
+        ap3 = c_phi * wt3 * ws3 / ix + b_phi
+        at3 = c_theta * wp3 * ws3 / iy + b_theta
+        as3 = c_psi * wp3 * wt3 / iz + b_psi
+        # stage k4 at s + h k3
+        vx4, vy4, vz4 = xd + h * ax3, yd + h * ay3, zd + h * az3
+        wp4, wt4, ws4 = phid + h * ap3, thetad + h * at3, psid + h * as3
+        ph, th, ps = phi + h * wp3, theta + h * wt3, psi + h * ws3
+        cphi, sphi, cth, sth, cpsi, spsi = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
+        ax4 = a * (cpsi * sth * cphi + spsi * sphi) - cx * vx4 + fx
+        ay4 = a * (spsi * sth * cphi - cpsi * sphi) - cy * vy4 + fy
+        az4 = a * (cth * cphi) - g - cz * vz4 + fz
+        ap4 = c_phi * wt4 * ws4 / ix + b_phi
+        at4 = c_theta * wp4 * ws4 / iy + b_theta
+        as4 = c_psi * wp4 * wt4 / iz + b_psi
+        # RK4 update: s += h/6 (k1 + 2 k2 + 2 k3 + k4)
+        x = x + h6 * (xd + 2.0 * vx2 + 2.0 * vx3 + vx4)
+        y = y + h6 * (yd + 2.0 * vy2 + 2.0 * vy3 + vy4)
+        z = z + h6 * (zd + 2.0 * vz2 + 2.0 * vz3 + vz4)
+        phi = phi + h6 * (phid + 2.0 * wp2 + 2.0 * wp3 + wp4)
+        theta = theta + h6 * (thetad + 2.0 * wt2 + 2.0 * wt3 + wt4)
+        psi = psi + h6 * (psid + 2.0 * ws2 + 2.0 * ws3 + ws4)
+        xd = xd + h6 * (ax1 + 2.0 * ax2 + 2.0 * ax3 + ax4)
+        yd = yd + h6 * (ay1 + 2.0 * ay2 + 2.0 * ay3 + ay4)
+        zd = zd + h6 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+        phid = phid + h6 * (ap1 + 2.0 * ap2 + 2.0 * ap3 + ap4)
+        thetad = thetad + h6 * (at1 + 2.0 * at2 + 2.0 * at3 + at4)
+        psid = psid + h6 * (as1 + 2.0 * as2 + 2.0 * as3 + as4)
     return [x, y, z, phi, theta, psi, xd, yd, zd, phid, thetad, psid]
 
 
