@@ -144,7 +144,7 @@ def run(quick: bool = False) -> dict:
     out: dict = {"u_tolerance_closed_form": U_TOL_CF, "u_tolerance_qp": U_TOL_QP,
                  "cost_rtol": COST_RTOL, "steps": {}, "episodes": {}}
     for name, (q, r) in _weights().items():
-        states = run_episode(q, r, steps=30 if quick else 150).states[:-1]
+        states = run_episode(q, r, steps=50 if quick else 150).states[:-1]  # QP steps come first
         out["steps"][name] = _steps(q, r, states, step_reps)
         out["episodes"][name] = _episodes(q, r, ep_reps)
     return out

@@ -20,7 +20,7 @@ def quick_results(tmp_path_factory) -> tuple[dict, str, str]:
     out = tmp_path_factory.mktemp("bench")
     proc = subprocess.run(
         [sys.executable, str(RUN_ALL), "--quick", "--out", str(out),
-         "--only", "mpc,episode,tuning"],
+         "--only", "mpc,episode,lean,tuning"],
         capture_output=True, text=True, timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -69,3 +69,23 @@ def test_episode_and_tuning_structure(quick_results):
     tu = results["tuning"]
     assert tu["available"] and tu["iterations"] == tu["max_iterations"] == 5
     assert 1 <= tu["episodes_flown"] <= tu["iterations"] + 1
+
+
+def test_lean_references_structure(quick_results):
+    """bench_lean: the lean references give the project's answers (inputs, costs) and every
+    ratio of issue 12 is there; the table shows them."""
+    results, md, _ = quick_results
+    lean = results["lean"]
+    assert set(lean["steps"]) == set(lean["episodes"]) == {"paper_learned", "aggressive"}
+    for name, s in lean["steps"].items():
+        assert s["method_mismatches"] == 0
+        assert all(s["inputs_agree"].values()), (name, s["max_input_deviation"])
+        assert _is_stats(s["timings"]["mpc_cf"]) and _is_stats(s["timings"]["lean_cf"])
+        assert s["ratios"]["closed_form_mpc_over_lean_p50"] > 0
+    agg = lean["steps"]["aggressive"]
+    assert agg["timings"]["mpc_qp"]["n"] == agg["timings"]["bare_daqp_qp"]["n"] > 0
+    assert agg["ratios"]["qp_mpc_over_bare_daqp_p50"] > 0
+    for e in lean["episodes"].values():
+        assert e["costs_agree"] and e["cost_rel_difference"] <= 1e-12
+        assert _is_stats(e["project"]) and _is_stats(e["lean"]) and e["ratio_p50"] > 0
+    assert "QP step MPC.solve / bare DAQP" in md and "episode run_episode / lean" in md
