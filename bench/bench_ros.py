@@ -354,7 +354,7 @@ VARIANTS = {"defaults": [], "no_path_no_perturbation": ["publish_path:=false",
 
 
 def run(quick: bool = False, steps: int | None = None, repeat: int | None = None,
-        baseline: str | None = None) -> dict:
+        baseline: str | None = None, executors: tuple[str, ...] = ("single",)) -> dict:
     """Run benchmark 4 for each of VARIANTS and the bare ping-pong, alternated; returns
     {"variants": {name: figures}, "pingpong": {executor: figures}, "ratios": {...}}.
 
@@ -362,7 +362,8 @@ def run(quick: bool = False, steps: int | None = None, repeat: int | None = None
     1 if ``quick``; the figures are the medians, every run is kept under ``runs``);
     ``baseline``: also run the package copy in that folder, alternately, as ``<variant>@baseline``.
     Per round: ping-pong (each of PINGPONG_EXECUTORS), then each variant, so the project's loop
-    and its transport limit are measured side by side.
+    and its transport limit are measured side by side. ``executors``: also spin the unchanged
+    nodes with these executors ("events": ros_executor_node.py), as ``<variant>@<executor>``.
     """
     n = steps if steps is not None else (50 if quick else 1000)
     repeat = repeat if repeat is not None else (1 if quick else 3)
@@ -374,10 +375,12 @@ def run(quick: bool = False, steps: int | None = None, repeat: int | None = None
             pp.setdefault(kind, []).append(run_pingpong(n, kind))
         for name, params in VARIANTS.items():
             for suffix, path in codes:
-                r = _run_one(n, params, path)
-                if not r.get("available") and "importable" in r.get("reason", ""):
-                    return {"variants": {}, "available": False, "reason": r["reason"]}
-                runs.setdefault(name + suffix, []).append(r)
+                for ex in executors:
+                    r = _run_one(n, params, path, executor=ex)
+                    if not r.get("available") and "importable" in r.get("reason", ""):
+                        return {"variants": {}, "available": False, "reason": r["reason"]}
+                    tag = "" if ex == "single" else f"@{ex}"
+                    runs.setdefault(name + suffix + tag, []).append(r)
     out = {"variants": {k: _median_of(v) for k, v in runs.items()},
            "pingpong": {k: _median_pp(v) for k, v in pp.items()}}
     out["ratios"] = _ratios(out)
@@ -430,10 +433,13 @@ def _median_of(runs: list[dict]) -> dict:
     return out
 
 
-def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
+def _run_one(n: int, mpc_params: list[str], code: str | None = None,
+             executor: str | None = None) -> dict:
     """One lockstep episode of ``n`` steps: plant + mpc_node (with ``mpc_params``) + probe.
 
-    ``code``: a folder holding the ``quad_mpc_ros`` package to run instead of the installed one.
+    ``code``: a folder holding the ``quad_mpc_ros`` package to run instead of the installed one;
+    ``executor``: "events" spins both unchanged nodes with rclpy's EventsExecutor
+    (``ros_executor_node.py``), None / "single" with their own SingleThreadedExecutor.
     """
     try:
         import quad_mpc_ros.nodes.mpc_node  # noqa: F401
@@ -458,6 +464,9 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
             prof = os.environ.get("BENCH_ROS_PROFILE")  # folder: cProfile each node into it
             wrap = ["-m", "cProfile", "-o", str(Path(prof) / f"{exe}.prof")] if prof else []
             argv = [sys.executable, *wrap, "-m", f"quad_mpc_ros.nodes.{exe}", "--ros-args"]
+            if executor and executor != "single":
+                argv = [sys.executable, *wrap, str(HERE / "ros_executor_node.py"),
+                        exe.replace("_node", ""), executor, "--ros-args"]
             for p in params:
                 argv += ["-p", p]
             log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")
@@ -483,6 +492,7 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
             log.close()
         claim.release()
     res["domain_id"] = claim.domain_id
+    res["executor"] = executor or "single"
     if code:
         res["code"] = str(code)
     return res
@@ -523,13 +533,16 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"only the bare ping-pong with this executor ({', '.join(PINGPONG_EXECUTORS)})")
     ap.add_argument("--baseline", default=None, help="folder holding a quad_mpc_ros copy")
     ap.add_argument("--json", default=None, help="also write the result here")
+    ap.add_argument("--executors", default="single",
+                    help="comma list: spin the nodes with these executors too (single, events)")
     a = ap.parse_args(argv)
     if a.pingpong:
         res = {"pingpong": {a.pingpong: _median_pp([run_pingpong(a.steps, a.pingpong)
                                                    for _ in range(a.repeat)])}}
         print(json.dumps(res, indent=1))
         return 0
-    res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline)
+    res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline,
+              executors=tuple(e.strip() for e in a.executors.split(",") if e.strip()))
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
     print(table(res))
