@@ -1,6 +1,7 @@
 """Benchmark 2: the plant step and one full episode (150 steps), with a time split.
 
 - ``plant_step``: ``dynamics.step`` (RK4, 4 sub-steps), p50/p99 over many calls;
+  ``plant_step_floats``: ``dynamics.Plant.step`` (state kept as floats), when available;
 - ``mpc_build``: ``MPC.set_weights`` (gain, DARE, condensed matrices) per weight set;
 - ``episode``: ``run_episode`` on the paper scenario (paper-learned and aggressive weights),
   p50/p99 over repetitions, and a cProfile split of one run into QP back-end (solver calls
@@ -94,6 +95,13 @@ def run(quick: bool = False) -> dict:
     x, u = np.zeros(12), np.array([17.6, 0.01, -0.01, 0.0])
     x[3:6] = [0.1, -0.05, 0.2]
     res = {"plant_step": stats_us(time_calls(lambda: step(x, u), n_plant))}
+    try:  # the float-state plant (issue 12): same results bit for bit, no arrays per step
+        from quad_mpc_ros.core.dynamics import Plant
+
+        plant, ul = Plant(x0=x), u.tolist()
+        res["plant_step_floats"] = stats_us(time_calls(lambda: plant.step(ul), n_plant))
+    except ImportError:
+        pass
     m = MPC()
     res["mpc_build"] = stats_us(time_calls(lambda: m.set_weights(PAPER_LEARNED.q, PAPER_LEARNED.r),
                                            max(reps, 5)))

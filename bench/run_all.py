@@ -98,6 +98,9 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
     ep = results.get("episode") or {}
     if ep:
         add("plant step (RK4, 4 sub-steps) p50", _get(ep, "plant_step", "p50_us"), " us")
+        if "plant_step_floats" in ep:
+            add("plant step, state kept as floats (dynamics.Plant) p50",
+                _get(ep, "plant_step_floats", "p50_us"), " us")
         add("MPC set-up per weight set p50", _get(ep, "mpc_build", "p50_us"), " us", None, "{:.0f}")
         add("MPC set-up + QP back-end set-up (prepare) p50", _get(ep, "mpc_build_prepared", "p50_us"),
             " us", None, "{:.0f}")
