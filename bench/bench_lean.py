@@ -9,7 +9,8 @@ so the ratios hold on a shared machine even when the absolute figures drift:
   ratio of p50s (goal <= 2x).
 - ``qp``: on the QP steps of the aggressive episode, ``MPC.solve`` vs the bare DAQP call on the
   same QP (``update`` + ``solve``; set up before the timed loop, its data computed outside the
-  timed region) and vs the lean QP step (data + DAQP + input); every solver set up OUTSIDE the
+  timed region) and vs the lean step (error state, the failed closed-form test, QP data, DAQP,
+  input); every solver set up OUTSIDE the
   timed region. All three see the same state sequence, so their warm active sets match.
   Ratio of p50s MPC.solve / bare DAQP (goal <= 1.3x); aggressive all-step p99 of MPC.solve
   (goal <= 300 us).
@@ -88,7 +89,8 @@ def _steps(q, r, states: np.ndarray, reps: int) -> dict:
                 return bare.solve()
 
             (g, _f, flag, _info), dt_bare = _timed(bare_solve)
-            u_lean, dt_lean = _timed(lean.qp, dx0)
+            # the whole lean step, as MPC.solve's: error state, failed closed-form test, QP
+            (u_lean, _m), dt_lean = _timed(lambda: lean.solve(error_state(x)))
             t["mpc_qp"].append(dt_mpc)
             t["bare_daqp_qp"].append(dt_bare)
             t["lean_qp"].append(dt_lean)
