@@ -412,6 +412,12 @@ def _ratios(res: dict) -> dict:
         if r.get("available") and ref.get("available"):
             step_ms = DT_NS * 1e-6 / r["real_time_factor"]
             out[f"lockstep_{name}_over_pingpong_single"] = step_ms / ref["step_ms_mean"]
+            # CPU per step of both processes: the figure least sensitive to the machine's load
+            # (under load the ping-pong's wall time inflates more than the loop's)
+            cpu = sum(r.get("cpu_ms_per_step", {}).values())
+            cpu_ref = sum(ref.get("cpu_ms_per_step", {}).values())
+            if cpu > 0 and cpu_ref > 0:
+                out[f"cpu_{name}_over_pingpong_single_cpu"] = cpu / cpu_ref
     return out
 
 

@@ -155,7 +155,11 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
             rows.append((f"bare rclpy ping-pong ({kind})", "not measurable: " + r.get("reason", ""),
                          "", ""))
     for key, v in (ros.get("ratios") or {}).items():
-        add(f"ROS {key.replace('_', ' ')} (step wall)", v, "x", "ros_ratio", "{:.2f}")
+        if key.startswith("cpu_"):  # information: the goal is on the step's wall time
+            add(f"ROS CPU per step (both processes), {key[4:].replace('_', ' ')}", v, "x", None,
+                "{:.2f}")
+        else:
+            add(f"ROS {key.replace('_', ' ')} (step wall)", v, "x", "ros_ratio", "{:.2f}")
     if ros and not ros.get("variants"):
         rows.append(("ROS lockstep", "not measurable: " + ros.get("reason", ""), "", ""))
     return rows
