@@ -138,6 +138,197 @@ def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
     }
 
 
+#: Executors the bare ping-pong can run with (``--executor``): rclpy's default, the C++
+#: EventsExecutor (rclpy.experimental), and a hand-written loop around one reused wait set.
+PINGPONG_EXECUTORS = ("single", "events", "waitset")
+
+
+def _qos():
+    """The control topics' QoS of the project (reliable, keep last 100), or the same literal."""
+    try:
+        from quad_mpc_ros.nodes.common import CONTROL_QOS
+
+        return CONTROL_QOS
+    except Exception:  # noqa: BLE001 - nodes module rewritten: the same profile by hand
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+class _WaitSetLoop:
+    """A minimal executor: one rcl wait set built once for the given subscriptions and reused
+    every iteration (no per-spin rebuild of the entity list, no tasks, no futures).
+
+    ``spin_once(timeout_s)`` waits once and runs the callback of every subscription with a
+    message ready (taking all queued messages)."""
+
+    def __init__(self, node, subs) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._rclpy = _rclpy
+        self.subs = list(subs)
+        self.ctx = node.context
+        self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, self.ctx.handle)
+
+    def spin_once(self, timeout_s: float) -> None:
+        ws = self.ws
+        ws.clear_entities()
+        for s in self.subs:
+            ws.add_subscription(s.handle)
+        ws.wait(int(timeout_s * 1e9))
+        for i, s in enumerate(self.subs):
+            if ws.is_ready("subscription", i):
+                while True:
+                    got = s.handle.take_message(s.msg_type, s.raw)
+                    if got is None:
+                        break
+                    s.callback(got[0])
+
+
+def _make_spinner(kind: str, node, subs):
+    """(spin_once(timeout_s), close()) for executor ``kind`` (PINGPONG_EXECUTORS)."""
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        return (lambda t: ex.spin_once(timeout_sec=t)), ex.shutdown
+    if kind == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        ex = EventsExecutor()
+        ex.add_node(node)
+        return (lambda t: ex.spin_once(timeout_sec=t)), ex.shutdown
+    if kind == "waitset":
+        loop = _WaitSetLoop(node, subs)
+        return loop.spin_once, (lambda: None)
+    raise ValueError(f"executor must be one of {PINGPONG_EXECUTORS}, got {kind!r}")
+
+
+def _pp_echo(kind: str, timeout: float) -> None:
+    """Child process: answers every Odometry on ``odom`` with a WrenchStamped (same stamp) on
+    ``cmd/wrench`` - the MPC node's messages with no work in between. Ends on ``pp_stop``."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Empty
+
+    rclpy.init()
+    node = rclpy.create_node("pp_echo")
+    pub = node.create_publisher(WrenchStamped, "cmd/wrench", _qos())
+    out = WrenchStamped()
+    stop = [False]
+
+    def on_odom(m: Odometry) -> None:
+        out.header.stamp = m.header.stamp
+        out.wrench.force.z = m.pose.pose.position.z  # depends on the input, as a command does
+        pub.publish(out)
+
+    subs = [node.create_subscription(Odometry, "odom", on_odom, _qos()),
+            node.create_subscription(Empty, "pp_stop", lambda _m: stop.__setitem__(0, True), 10)]
+    spin, close = _make_spinner(kind, node, subs)
+    end = time.monotonic() + timeout
+    while not stop[0] and time.monotonic() < end:
+        spin(0.2)
+    close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _pp_driver(n: int, kind: str, timeout: float, pids: list[int] | None = None) -> dict:
+    """Child process: the plant's side of a bare lockstep ping-pong: publish Odometry k, wait
+    for WrenchStamped k, repeat ``n`` times; round trip per step and CPU per step of both."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Empty
+
+    rclpy.init()
+    node = rclpy.create_node("pp_driver")
+    pub = node.create_publisher(Odometry, "odom", _qos())
+    stop_pub = node.create_publisher(Empty, "pp_stop", 10)
+    got = [-1]
+
+    def on_cmd(m: WrenchStamped) -> None:
+        got[0] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+    subs = [node.create_subscription(WrenchStamped, "cmd/wrench", on_cmd, _qos())]
+    spin, close = _make_spinner(kind, node, subs)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not (pub.get_subscription_count() >= 1
+                                          and subs[0].get_publisher_count() >= 1):
+        spin(0.05)
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = "world", "base_link"
+
+    def one(k: int) -> bool:
+        ns = k * DT_NS
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.pose.pose.position.z = -6.5 + 1e-3 * k
+        pub.publish(msg)
+        while got[0] != ns:
+            if time.monotonic() > end:
+                return False
+            spin(1.0)
+        return True
+
+    ok = all(one(k) for k in range(3))  # warm-up (the first exchange may wait for discovery)
+    rtt = []
+    cpu0 = _cpu_s([os.getpid(), *(pids or [])])
+    t_start = time.perf_counter()
+    for k in range(3, 3 + n):
+        if not ok:
+            break
+        t0 = time.perf_counter()
+        ok = one(k)
+        rtt.append(time.perf_counter() - t0)
+    wall = time.perf_counter() - t_start
+    cpu = [(b - a) * 1e3 / max(n, 1) for a, b in zip(cpu0, _cpu_s([os.getpid(), *(pids or [])]))]
+    for _ in range(3):
+        stop_pub.publish(Empty())
+        spin(0.01)
+    close()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    if not ok:
+        return {"available": False, "reason": f"ping-pong ({kind}) stalled after {len(rtt)} of {n}"}
+    return {"available": True, "executor": kind, "steps": n, "wall_s": wall,
+            "step_ms_mean": wall * 1e3 / n, "round_trip_ms": _stats_ms(rtt),
+            "cpu_ms_per_step": dict(zip(("driver", "echo"), cpu))}
+
+
+def run_pingpong(n: int, kind: str = "single", driver_kind: str | None = None) -> dict:
+    """One bare ping-pong of ``n`` exchanges between two fresh processes on a private graph
+    (echo with executor ``kind``, driver with ``driver_kind``, default the same)."""
+    claim = _domain()
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(claim.domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    me = str(Path(__file__).resolve())
+    echo = subprocess.Popen([sys.executable, me, "--pp-echo", kind, str(60 + n * 0.05)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        child = subprocess.run([sys.executable, me, "--pp-driver", str(n), driver_kind or kind,
+                                str(echo.pid)], env=env, capture_output=True, text=True,
+                               timeout=90 + n * 0.05)
+        if child.returncode != 0:
+            return {"available": False, "reason": f"driver failed: {child.stderr[-400:]}"}
+        res = json.loads(child.stdout.strip().splitlines()[-1])
+    except subprocess.TimeoutExpired:
+        res = {"available": False, "reason": "ping-pong timed out"}
+    finally:
+        try:
+            echo.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            echo.terminate()
+            echo.wait(timeout=10)
+        claim.release()
+    res["echo_executor"] = kind
+    return res
+
+
 def _domain():
     sys.path.insert(0, str(HERE.parent / "test"))
     try:
@@ -162,25 +353,72 @@ VARIANTS = {"defaults": [], "no_path_no_perturbation": ["publish_path:=false",
                                                          "publish_perturbation:=false"]}
 
 
-def run(quick: bool = False, steps: int | None = None, repeat: int = 1,
-        baseline: str | None = None) -> dict:
-    """Run benchmark 4 for each of VARIANTS; returns {"variants": {name: figures}}.
+def run(quick: bool = False, steps: int | None = None, repeat: int | None = None,
+        baseline: str | None = None, executors: tuple[str, ...] = ("single",)) -> dict:
+    """Run benchmark 4 for each of VARIANTS and the bare ping-pong, alternated; returns
+    {"variants": {name: figures}, "pingpong": {executor: figures}, "ratios": {...}}.
 
-    ``steps``: episode length (default 1000, 50 if ``quick``); ``repeat``: runs per variant
-    (alternated; the figures are the medians, every run is kept under ``runs``);
+    ``steps``: episode length (default 1000, 50 if ``quick``); ``repeat``: rounds (default 3,
+    1 if ``quick``; the figures are the medians, every run is kept under ``runs``);
     ``baseline``: also run the package copy in that folder, alternately, as ``<variant>@baseline``.
+    Per round: ping-pong (each of PINGPONG_EXECUTORS), then each variant, so the project's loop
+    and its transport limit are measured side by side. ``executors``: also spin the unchanged
+    nodes with these executors ("events": ros_executor_node.py), as ``<variant>@<executor>``.
     """
     n = steps if steps is not None else (50 if quick else 1000)
+    repeat = repeat if repeat is not None else (1 if quick else 3)
     codes = [("", None)] + ([("@baseline", baseline)] if baseline else [])
     runs: dict[str, list[dict]] = {}
+    pp: dict[str, list[dict]] = {}
     for _ in range(repeat):
+        for kind in PINGPONG_EXECUTORS:
+            pp.setdefault(kind, []).append(run_pingpong(n, kind))
         for name, params in VARIANTS.items():
             for suffix, path in codes:
-                r = _run_one(n, params, path)
-                if not r.get("available") and "importable" in r.get("reason", ""):
-                    return {"variants": {}, "available": False, "reason": r["reason"]}
-                runs.setdefault(name + suffix, []).append(r)
-    return {"variants": {k: _median_of(v) for k, v in runs.items()}}
+                for ex in executors:
+                    r = _run_one(n, params, path, executor=ex)
+                    if not r.get("available") and "importable" in r.get("reason", ""):
+                        return {"variants": {}, "available": False, "reason": r["reason"]}
+                    tag = "" if ex == "single" else f"@{ex}"
+                    runs.setdefault(name + suffix + tag, []).append(r)
+    out = {"variants": {k: _median_of(v) for k, v in runs.items()},
+           "pingpong": {k: _median_pp(v) for k, v in pp.items()}}
+    out["ratios"] = _ratios(out)
+    return out
+
+
+def _median_pp(runs: list[dict]) -> dict:
+    """Medians of the ping-pong figures over rounds (every run kept under ``runs``)."""
+    import numpy as np
+
+    ok = [r for r in runs if r.get("available")]
+    if not ok:
+        return runs[-1]
+    out = dict(ok[0])
+    out["step_ms_mean"] = float(np.median([r["step_ms_mean"] for r in ok]))
+    out["round_trip_ms"] = {k: float(np.median([r["round_trip_ms"][k] for r in ok]))
+                            for k in ("p50", "p99", "mean", "max")}
+    out["cpu_ms_per_step"] = {k: float(np.median([r["cpu_ms_per_step"][k] for r in ok]))
+                              for k in ok[0]["cpu_ms_per_step"]}
+    out["runs"] = runs
+    return out
+
+
+def _ratios(res: dict) -> dict:
+    """Project lockstep step (wall per simulated step) over the bare ping-pong's (mean)."""
+    out = {}
+    ref = res["pingpong"].get("single", {})
+    for name, r in res["variants"].items():
+        if r.get("available") and ref.get("available"):
+            step_ms = DT_NS * 1e-6 / r["real_time_factor"]
+            out[f"lockstep_{name}_over_pingpong_single"] = step_ms / ref["step_ms_mean"]
+            # CPU per step of both processes: the figure least sensitive to the machine's load
+            # (under load the ping-pong's wall time inflates more than the loop's)
+            cpu = sum(r.get("cpu_ms_per_step", {}).values())
+            cpu_ref = sum(ref.get("cpu_ms_per_step", {}).values())
+            if cpu > 0 and cpu_ref > 0:
+                out[f"cpu_{name}_over_pingpong_single_cpu"] = cpu / cpu_ref
+    return out
 
 
 def _median_of(runs: list[dict]) -> dict:
@@ -201,10 +439,13 @@ def _median_of(runs: list[dict]) -> dict:
     return out
 
 
-def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
+def _run_one(n: int, mpc_params: list[str], code: str | None = None,
+             executor: str | None = None) -> dict:
     """One lockstep episode of ``n`` steps: plant + mpc_node (with ``mpc_params``) + probe.
 
-    ``code``: a folder holding the ``quad_mpc_ros`` package to run instead of the installed one.
+    ``code``: a folder holding the ``quad_mpc_ros`` package to run instead of the installed one;
+    ``executor``: "events" spins both unchanged nodes with rclpy's EventsExecutor
+    (``ros_executor_node.py``), None / "single" with their own SingleThreadedExecutor.
     """
     try:
         import quad_mpc_ros.nodes.mpc_node  # noqa: F401
@@ -229,6 +470,9 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
             prof = os.environ.get("BENCH_ROS_PROFILE")  # folder: cProfile each node into it
             wrap = ["-m", "cProfile", "-o", str(Path(prof) / f"{exe}.prof")] if prof else []
             argv = [sys.executable, *wrap, "-m", f"quad_mpc_ros.nodes.{exe}", "--ros-args"]
+            if executor and executor != "single":
+                argv = [sys.executable, *wrap, str(HERE / "ros_executor_node.py"),
+                        exe.replace("_node", ""), executor, "--ros-args"]
             for p in params:
                 argv += ["-p", p]
             log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")
@@ -254,6 +498,7 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None) -> dict:
             log.close()
         claim.release()
     res["domain_id"] = claim.domain_id
+    res["executor"] = executor or "single"
     if code:
         res["code"] = str(code)
     return res
@@ -272,6 +517,16 @@ def table(result: dict) -> str:
         rows.append(f"| {name} | {r['real_time_factor']:.1f}x | {lat['p50']:.2f} | "
                     f"{lat['p99']:.2f} | {cpu.get('plant_node', float('nan')):.2f}, "
                     f"{cpu.get('mpc_node', float('nan')):.2f} | {len(r.get('runs', [r]))} |")
+    for kind, r in result.get("pingpong", {}).items():
+        if not r.get("available"):
+            rows.append(f"| bare ping-pong ({kind}) | n/a: {r.get('reason', '')} | | | |")
+            continue
+        rt, cpu = r["round_trip_ms"], r["cpu_ms_per_step"]
+        rows.append(f"| bare ping-pong ({kind}) | {DT_NS * 1e-6 / r['step_ms_mean']:.1f}x | "
+                    f"{rt['p50']:.2f} | {rt['p99']:.2f} | {cpu['driver']:.2f}, {cpu['echo']:.2f} | "
+                    f"{len(r.get('runs', [r]))} |")
+    for k, v in result.get("ratios", {}).items():
+        rows.append(f"| {k} | {v:.2f}x | | | | |")
     return "\n".join(rows)
 
 
@@ -280,10 +535,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="ROS lockstep benchmark (side by side)")
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--pingpong", default=None, metavar="EXECUTOR",
+                    help=f"only the bare ping-pong with this executor ({', '.join(PINGPONG_EXECUTORS)})")
     ap.add_argument("--baseline", default=None, help="folder holding a quad_mpc_ros copy")
     ap.add_argument("--json", default=None, help="also write the result here")
+    ap.add_argument("--executors", default="single",
+                    help="comma list: spin the nodes with these executors too (single, events)")
     a = ap.parse_args(argv)
-    res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline)
+    if a.pingpong:
+        res = {"pingpong": {a.pingpong: _median_pp([run_pingpong(a.steps, a.pingpong)
+                                                   for _ in range(a.repeat)])}}
+        print(json.dumps(res, indent=1))
+        return 0
+    res = run(steps=a.steps, repeat=a.repeat, baseline=a.baseline,
+              executors=tuple(e.strip() for e in a.executors.split(",") if e.strip()))
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
     print(table(res))
@@ -291,7 +556,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) >= 3 and sys.argv[1] == "--probe":
+    if len(sys.argv) >= 3 and sys.argv[1] == "--pp-echo":
+        _pp_echo(sys.argv[2], float(sys.argv[3]))
+    elif len(sys.argv) >= 3 and sys.argv[1] == "--pp-driver":
+        print(json.dumps(_pp_driver(int(sys.argv[2]), sys.argv[3], timeout=60 + int(sys.argv[2]) * 0.05,
+                                    pids=[int(a) for a in sys.argv[4:]])))
+    elif len(sys.argv) >= 3 and sys.argv[1] == "--probe":
         print(json.dumps(_probe(int(sys.argv[2]), timeout=60 + int(sys.argv[2]) * 0.3,
                                 pids=[int(a) for a in sys.argv[3:]])))
     else:
