@@ -1,10 +1,8 @@
 """``mcap_replay`` node (executable ``replay_node``): republish an MCAP log on its topics.
 
-Reads a rosbag2-style MCAP file (:mod:`mcap_io.reader`) and publishes each message's raw
-CDR bytes unchanged on its topic, in log-time order, with the recorded inter-message timing
-divided by ``rate`` (2.0 = twice as fast). Publishers offer the recorded QoS (reliable /
-transient-local only if every recorded publisher offered it). Downstream nodes cannot tell a
-replayed ``odom`` from a live one, so e.g. the MPC runs on a log with no simulator.
+Publishes each recorded message's raw CDR bytes unchanged, in log-time order, the recorded
+timing divided by ``rate``, with the recorded QoS; downstream nodes cannot tell a replayed
+``odom`` from a live one (the MPC runs on a log with no simulator).
 
 Parameters (``--ros-args -p name:=value`` or a parameter file), with command-line shorthands:
   input (string, required; or the first plain argument ``replay_node LOG.mcap``)
@@ -27,15 +25,14 @@ Parameters (``--ros-args -p name:=value`` or a parameter file), with command-lin
   exit_when_done (bool, true) — exit (code 0) after the last message (when not looping)
 
 A missing, truncated or non-MCAP input is reported in one error line and exit code 1.
+Settings, topic plan and timing: :mod:`mcap_io.replay_settings`, :mod:`mcap_io.replay_schedule`.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -47,105 +44,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..mcap_io.qos import adapt_request_to_offers, parse_qos_yaml
 from ..mcap_io.reader import LogMessage, LogReader, McapLogError, TruncatedLogError, message_class
-from .recorder_node import matches
+from ..mcap_io.replay_schedule import (
+    CLOCK_TOPIC,
+    PlaybackTimeline,
+    ReplayTopic,
+    next_wait,
+    plan_replay,
+    subscriber_wait,
+)
+from ..mcap_io.replay_settings import PARAMETER_DEFAULTS, ReplaySettings, cli_values, split_ros_args
 
 NODE_NAME = "mcap_replay"
-CLOCK_TOPIC = "/clock"
-DEFAULT_EXCLUDE = ["/rosout", "/parameter_events"]
-
-
-def parse_remaps(items: Sequence[str]) -> dict[str, str]:
-    """``["old:=new", ...]`` -> ``{"/old": "/new"}`` (names made absolute).
-
-    ValueError naming ``remap`` for an item without ``:=`` or with an empty side.
-    """
-    out: dict[str, str] = {}
-    for item in items:
-        old, sep, new = str(item).partition(":=")
-        old, new = old.strip(), new.strip()
-        if not sep or not old or not new:
-            raise ValueError(f"remap: expected 'old:=new', got {item!r}")
-        out["/" + old.lstrip("/")] = "/" + new.lstrip("/")
-    return out
-
-
-def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """``argv`` -> (plain arguments, program name + ``--ros-args ... [--]`` sections).
-
-    Done by hand rather than with ``rclpy.utilities.remove_ros_args``, which would also
-    swallow a plain ``old:=new`` (the deprecated remap syntax) meant for ``--remap``.
-    """
-    plain: list[str] = []
-    ros: list[str] = list(argv[:1])
-    in_ros = False
-    for token in argv[1:]:
-        if token == "--ros-args":
-            in_ros = True
-            ros.append(token)
-        elif in_ros and token == "--":
-            in_ros = False
-            ros.append(token)
-        elif in_ros:
-            ros.append(token)
-        else:
-            plain.append(token)
-    return plain, ros
-
-
-def cli_overrides(argv: Sequence[str]) -> list[Parameter]:
-    """Parameters given by the plain (non-ROS) arguments: ``LOG.mcap --rate R --loop ...``.
-
-    ``argv`` excludes the program name. argparse errors exit with code 2.
-    """
-    parser = argparse.ArgumentParser(prog="replay_node", description="Replay an MCAP log into ROS.")
-    parser.add_argument("input", nargs="?", help="MCAP file to replay")
-    parser.add_argument("--rate", type=float, help="playback speed factor (> 0)")
-    parser.add_argument("--loop", action="store_true", default=None, help="repeat until stopped")
-    parser.add_argument("--topics", nargs="+", help="only these topics")
-    parser.add_argument("--exclude", nargs="+", help="not these topics")
-    parser.add_argument("--remap", action="append", metavar="OLD:=NEW", help="publish OLD on NEW")
-    parser.add_argument("--clock", action="store_true", default=None, help="publish /clock from the log")
-    parser.add_argument("--allow-truncated", action="store_true", default=None)
-    ns = parser.parse_args(list(argv))
-    values: dict[str, Any] = {
-        "input": ns.input, "rate": ns.rate, "loop": ns.loop, "topics": ns.topics,
-        "exclude": ns.exclude, "remap": ns.remap, "publish_clock": ns.clock,
-        "allow_truncated": ns.allow_truncated,
-    }
-    return [Parameter(k, value=v) for k, v in values.items() if v is not None]
-
-
-@dataclass(frozen=True)
-class ReplaySettings:
-    """Validated replay parameters (see module docstring); times in s, rates in Hz."""
-
-    input: str
-    rate: float = 1.0
-    loop: bool = False
-    topics: tuple[str, ...] = ()
-    exclude: tuple[str, ...] = tuple(DEFAULT_EXCLUDE)
-    remap: dict[str, str] = field(default_factory=dict)
-    publish_clock: bool = False
-    clock_rate: float = 100.0
-    qos_depth: int = 100
-    wait_for_subscribers: int = 1
-    wait_timeout: float = 10.0
-    allow_truncated: bool = False
-    exit_when_done: bool = True
-
-    def __post_init__(self) -> None:
-        if not self.input:
-            raise ValueError("input: no MCAP file given (replay_node LOG.mcap, or -p input:=LOG.mcap)")
-        if not self.rate > 0.0:
-            raise ValueError(f"rate: must be > 0, got {self.rate}")
-        if not self.clock_rate > 0.0:
-            raise ValueError(f"clock_rate: must be > 0 Hz, got {self.clock_rate}")
-        if self.qos_depth <= 0:
-            raise ValueError(f"qos_depth: must be > 0, got {self.qos_depth}")
-        if self.wait_for_subscribers < 0:
-            raise ValueError(f"wait_for_subscribers: must be >= 0, got {self.wait_for_subscribers}")
+WAIT_POLL_S = 0.02  # s between subscriber-count checks while waiting to start
 
 
 class ReplayNode(Node):
@@ -153,8 +64,7 @@ class ReplayNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.settings = self._read_parameters()
-        s = self.settings
+        self.settings = s = ReplaySettings.from_parameters(self._declare_parameters())
         self._reader = LogReader(s.input, allow_truncated=s.allow_truncated)
         self._pubs: dict[str, Any] = {}
         self._clock_pub = None
@@ -172,87 +82,47 @@ class ReplayNode(Node):
         )
 
     # -- set-up -------------------------------------------------------------------------
-    def _read_parameters(self) -> ReplaySettings:
-        specs: dict[str, Any] = {
-            "input": "",
-            "rate": 1.0,
-            "loop": False,
-            "topics": Parameter.Type.STRING_ARRAY,
-            "exclude": list(DEFAULT_EXCLUDE),
-            "remap": Parameter.Type.STRING_ARRAY,
-            "publish_clock": False,
-            "clock_rate": 100.0,
-            "qos_depth": 100,
-            "wait_for_subscribers": 1,
-            "wait_timeout": 10.0,
-            "allow_truncated": False,
-            "exit_when_done": True,
-        }
+    def _declare_parameters(self) -> dict[str, Any]:
         v: dict[str, Any] = {}
-        for name, default in specs.items():
+        for name, default in PARAMETER_DEFAULTS.items():
             descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
+            default = Parameter.Type.STRING_ARRAY if default is None else default
             value = self.declare_parameter(name, default, descriptor).value
             v[name] = [] if value is None else value
-        try:
-            return ReplaySettings(
-                input=str(v["input"]),
-                rate=float(v["rate"]),
-                loop=bool(v["loop"]),
-                topics=tuple(self._absolute(t) for t in v["topics"]),
-                exclude=tuple(self._absolute(t) for t in v["exclude"]),
-                remap=parse_remaps(v["remap"]),
-                publish_clock=bool(v["publish_clock"]),
-                clock_rate=float(v["clock_rate"]),
-                qos_depth=int(v["qos_depth"]),
-                wait_for_subscribers=int(v["wait_for_subscribers"]),
-                wait_timeout=float(v["wait_timeout"]),
-                allow_truncated=bool(v["allow_truncated"]),
-                exit_when_done=bool(v["exit_when_done"]),
-            )
-        except (TypeError,) as exc:
-            raise ValueError(f"bad parameter: {exc}") from None
-
-    @staticmethod
-    def _absolute(name: str) -> str:
-        return "/" + str(name).lstrip("/")
+        return v
 
     def _select_topics(self) -> None:
-        s = self.settings
+        plan = plan_replay(self._reader.topics, self.settings)
+        if plan.clock_dropped:
+            self.get_logger().info("not replaying the recorded /clock: publishing the log time")
         self._count = 0
-        for topic, info in self._reader.topics.items():
-            if s.topics and not matches(topic, list(s.topics)):
-                continue
-            if matches(topic, list(s.exclude)):
-                continue
-            if s.publish_clock and topic == CLOCK_TOPIC:
-                self.get_logger().info("not replaying the recorded /clock: publishing the log time")
-                continue
-            try:
-                msg_type = message_class(info.type_name)
-            except McapLogError as exc:
-                self.get_logger().warning(f"skipping {topic}: {exc}")
-                continue
-            reliability, durability = adapt_request_to_offers(parse_qos_yaml(info.qos_profiles_yaml))
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=s.qos_depth,
-                reliability=ReliabilityPolicy(reliability),
-                durability=DurabilityPolicy(durability),
-            )
-            target = s.remap.get(topic, topic)
-            self._pubs[topic] = self.create_publisher(msg_type, target, qos)
-            self._count += info.message_count
-            if target != topic:
-                self.get_logger().info(f"remapping {topic} -> {target}")
+        for topic in plan.topics:
+            self._create_publisher(topic)
         if not self._pubs:
             self.get_logger().warning(
-                f"nothing to replay: no recorded topic of {sorted(self._reader.topics)} is selected"
-            )
-        if s.publish_clock:
+                f"nothing to replay: no recorded topic of {sorted(self._reader.topics)} is selected")
+        if self.settings.publish_clock:
             from rosgraph_msgs.msg import Clock
 
             self._clock_type = Clock
             self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10)
+
+    def _create_publisher(self, topic: ReplayTopic) -> None:
+        try:
+            msg_type = message_class(topic.type_name)
+        except McapLogError as exc:
+            self.get_logger().warning(f"skipping {topic.source}: {exc}")
+            return
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.settings.qos_depth,
+            reliability=ReliabilityPolicy(topic.reliability),
+            durability=DurabilityPolicy(topic.durability),
+        )
+        self._pubs[topic.source] = self.create_publisher(msg_type, topic.target, qos)
+        self._count += topic.message_count
+        if topic.target != topic.source:
+            self.get_logger().info(f"remapping {topic.source} -> {topic.target}")
 
     # -- playback -----------------------------------------------------------------------
     def start(self) -> None:
@@ -285,47 +155,42 @@ class ReplayNode(Node):
 
     def _wait_for_subscribers(self) -> None:
         need = self.settings.wait_for_subscribers
-        if need <= 0 or not self._pubs:
+        if not self._pubs:
             return
         deadline = time.monotonic() + self.settings.wait_timeout
         while not self._stop.is_set():
-            missing = [t for t, p in self._pubs.items() if p.get_subscription_count() < need]
-            if not missing:
+            counts = {t: p.get_subscription_count() for t, p in self._pubs.items()}
+            decision = subscriber_wait(counts, need, time.monotonic(), deadline)
+            if decision.action == "start":
                 return
-            if time.monotonic() >= deadline:
+            if decision.action == "give_up":
                 self.get_logger().warning(
-                    f"starting without {need} subscriber(s) on {missing} after "
-                    f"{self.settings.wait_timeout:g} s"
-                )
+                    f"starting without {need} subscriber(s) on {list(decision.missing)} after "
+                    f"{self.settings.wait_timeout:g} s")
                 return
-            self._stop.wait(0.02)
+            self._stop.wait(WAIT_POLL_S)
 
     def _play_once(self) -> None:
-        rate = self.settings.rate
-        wall0 = time.monotonic()
-        log0: int | None = None
+        timeline: PlaybackTimeline | None = None
         for msg in self._reader.messages(topics=list(self._pubs), log_time_order=True):
-            if log0 is None:
-                log0 = msg.log_time
-            target = wall0 + (msg.log_time - log0) / 1e9 / rate
-            if not self._sleep_until(target, wall0, log0):
+            if timeline is None:
+                timeline = PlaybackTimeline(time.monotonic(), msg.log_time, self.settings.rate)
+            if not self._sleep_until(timeline.due(msg.log_time), timeline):
                 return
             self._publish(msg)
 
-    def _sleep_until(self, target: float, wall0: float, log0: int) -> bool:
-        """Wait for monotonic time ``target`` (publishing /clock meanwhile); False if stopped."""
-        period = 1.0 / self.settings.clock_rate
-        while True:
-            if self._stop.is_set():
-                return False
+    def _sleep_until(self, due: float, timeline: PlaybackTimeline) -> bool:
+        """Wait for monotonic time ``due`` (publishing /clock meanwhile); False if stopped."""
+        period = 1.0 / self.settings.clock_rate if self._clock_pub is not None else None
+        while not self._stop.is_set():
             now = time.monotonic()
-            if now >= target:
+            pause = next_wait(now, due, period)
+            if pause is None:
                 return True
             if self._clock_pub is not None:
-                self._publish_clock(log0 + int((now - wall0) * self.settings.rate * 1e9))
-                self._stop.wait(min(period, target - now))
-            else:
-                self._stop.wait(target - now)
+                self._publish_clock(timeline.log_time_at(now))
+            self._stop.wait(pause)
+        return False
 
     def _publish(self, msg: LogMessage) -> None:
         if self._clock_pub is not None:
@@ -353,7 +218,7 @@ def main(args: list[str] | None = None) -> int:
     exit_on_help(args, usage_from_doc("replay_node", __doc__, " [LOG.mcap] [--rate R] [--loop] [--clock]"))
     plain, ros_argv = split_ros_args(list(sys.argv if args is None else args))
     try:
-        overrides = cli_overrides(plain)
+        overrides = [Parameter(k, value=v) for k, v in cli_values(plain).items()]
     except SystemExit as exc:  # argparse usage error or --help
         return int(exc.code or 0)
     rclpy.init(args=ros_argv)
