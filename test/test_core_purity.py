@@ -30,3 +30,14 @@ def test_detector_catches_an_import(tmp_path):
     f = tmp_path / "x.py"
     f.write_text("import os\nfrom rclpy.node import Node\n")
     assert "rclpy" in imported_modules(f)
+
+
+def test_node_protocol_modules_have_no_ros_imports():
+    """The recorder's and replay's decisions (issue 11, thin nodes) live in ROS-free modules."""
+    import quad_mpc_ros.mcap_io
+
+    mcap_io = Path(quad_mpc_ros.mcap_io.__file__).parent
+    names = ("topic_selection", "graph_discovery", "recorder_settings", "recording",
+             "replay_settings", "replay_schedule")
+    offenders = {n: imported_modules(mcap_io / f"{n}.py") & ROS_MODULES for n in names}
+    assert {k: v for k, v in offenders.items() if v} == {}
