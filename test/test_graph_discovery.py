@@ -55,7 +55,8 @@ def test_plan_topic_only_ever_weakens_a_subscription():
     weaker = plan_topic((REL, TL), [make_profile(reliability=BE, durability=TL)])
     assert weaker == TopicPlan("resubscribe", (BE, TL))
     # a best-effort subscription stays one when only reliable publishers remain
-    assert plan_topic((BE, VOL), [make_profile(reliability=REL, durability=TL)]) == TopicPlan("keep", (BE, VOL))
+    reliable = [make_profile(reliability=REL, durability=TL)]
+    assert plan_topic((BE, VOL), reliable) == TopicPlan("keep", (BE, VOL))
     assert widen_policy((REL, VOL), (BE, TL)) == (BE, VOL)
 
 
