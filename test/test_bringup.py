@@ -17,6 +17,7 @@ from ros_node_helpers import Collector
 
 from quad_mpc_ros.commands import bringup
 from quad_mpc_ros.core.episode import run_episode
+from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
 
@@ -42,7 +43,16 @@ def test_bringup_in_a_namespace_flies_and_stops_cleanly(ros, tmp_path):
         # the MPC answers in the namespace: the vehicle moves toward the target (origin)
         states = [common.odometry_to_state(m) for m in odom.messages]
         dist = [float(np.linalg.norm(x[0:3])) for x in states]
-        assert dist[-1] <= dist[0] + 1e-9 and dist[-1] < 9.6
+        # lockstep: step k is stamped k*dt; the offline episode over the same steps gives the
+        # distance the vehicle must close (at least half of it, the rest is slack for held steps)
+        steps = [round(common.stamp_to_ns(m.header.stamp) / (QuadParams().dt * 1e9)) for m in odom.messages]
+        offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=steps[-1])
+        offline_dist = np.linalg.norm(offline.states[:, 0:3], axis=1)
+        closed = float(offline_dist[steps[0]] - offline_dist[steps[-1]])
+        assert closed > 0.0, (steps[0], steps[-1])
+        assert dist[-1] <= dist[0] + 1e-9 and dist[-1] < dist[0] - 0.5 * closed, (dist[0], dist[-1], closed)
+        print(f"bringup: steps {steps[0]}..{steps[-1]}, closed {dist[0] - dist[-1]:.3f} m "
+              f"(offline {closed:.3f} m)")
         assert proc.wait(timeout=60) == 0, (tmp_path / "bringup.log").read_text()
     finally:
         if proc.poll() is None:

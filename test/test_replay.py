@@ -131,9 +131,19 @@ def test_topic_selection_and_clock_from_log(ros, tmp_path):
     sent = write_log(log, rounds=10, with_clock=True)
     node = ros.node("listener")
     odoms, clocks, others = [], [], []
-    node.create_subscription(Odometry, "/odom", odoms.append, QoSProfile(depth=1000))
+    wrench_sub = node.create_subscription(
+        message_class(TYPES["/cmd/wrench"]), "/cmd/wrench", others.append, 10)
+    # publishers on the unselected /cmd/wrench, sampled while the replay demonstrably runs
+    # (each time one of its /odom messages arrives, its /odom publisher being known)
+    wrench_publishers: list[int] = []
+
+    def on_odom(msg):
+        odoms.append(msg)
+        if odom_sub.get_publisher_count() >= 1:
+            wrench_publishers.append(wrench_sub.get_publisher_count())
+
+    odom_sub = node.create_subscription(Odometry, "/odom", on_odom, QoSProfile(depth=1000))
     node.create_subscription(Clock, "/clock", clocks.append, QoSProfile(depth=1000))
-    node.create_subscription(message_class(TYPES["/cmd/wrench"]), "/cmd/wrench", others.append, 10)
     params = tmp_path / "replay.yaml"
     params.write_text(
         "mcap_replay:\n  ros__parameters:\n"
@@ -144,7 +154,8 @@ def test_topic_selection_and_clock_from_log(ros, tmp_path):
     ros.spin_until(lambda: not replay.running(), 30, "replay to finish", on_timeout=replay.output)
     assert replay.wait() == 0, replay.output()
     ros.spin_until(lambda: len(odoms) == 10, 10, "odometry delivered")
-    ros.spin_for(0.2)
+    # no publisher on /cmd/wrench while /odom's was up: nothing could arrive there, no wait needed
+    assert wrench_publishers and set(wrench_publishers) == {0}, wrench_publishers
     assert others == []
     assert [o.header.stamp.sec for o in odoms] == [100 + k for k in range(10)]
     stamps = [Time(sec=c.clock.sec, nanosec=c.clock.nanosec) for c in clocks]
