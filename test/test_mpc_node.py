@@ -272,7 +272,6 @@ def test_status_goes_stale_when_odometry_stops(probe):
     for m in probe.status.messages:  # stamped with node time, never before the last odometry
         if m.status[0].level == DiagnosticStatus.STALE:
             assert common.stamp_to_ns(m.header.stamp) >= last_odom > 0
-    assert "status stale" in probe.proc.output()
     assert probe.send_state(_state())[1]["stale"] == "false"
 
 
@@ -314,7 +313,6 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     v = _until_status(probe, x, lambda v: int(v["rejected_setpoints"]) == n0 + 2, "a rejection")
     assert "frame 'map'" in v["last_problem"]
     np.testing.assert_allclose(_floats(v["target"]), [10.0, 0.0, 1.0, 0.0], atol=1e-9)
-    assert "setpoint rejected" in probe.proc.output()
     # last_problem clears when its condition clears: an accepted, near setpoint ends both
     probe.setpoint_pub.publish(_setpoint([2.0, 0.0, 1.0]))
     v = _until_status(probe, x, lambda v: _floats(v["target"])[0] == 2.0, "the new near setpoint")

@@ -10,6 +10,7 @@ import re
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -120,6 +121,15 @@ def test_non_finite_wrench_rejected_and_timeout_holds_last_command(ros):
         return None  # stay silent: the plant must time out and hold u_a
 
     ctl = Controller(node, command)
+    diag = Collector(node, DiagnosticArray, "/diagnostics", stamped=False)
+
+    def diag_counts(c: Collector) -> tuple[int, int] | None:
+        """(rejected_commands, timeouts) of the latest plant diagnostics, None before any."""
+        if not c.messages:
+            return None
+        values = {kv.key: kv.value for kv in c.messages[-1].status[0].values}
+        return int(values["rejected_commands"]), int(values["timeouts"])
+
     reset = node.create_client(Trigger, "reset")
     ros.spin_until(lambda: ctl.ready() and reset.service_is_ready(), 20, "plant connected", outputs(plant))
     assert call(ros, reset, Trigger.Request()).success
@@ -130,10 +140,10 @@ def test_non_finite_wrench_rejected_and_timeout_holds_last_command(ros):
     assert all(np.all(np.isfinite(x)) for x in got.values())
     # step 1 was offered again (retry) before the plant went on
     assert sum(common.stamp_to_ns(m.header.stamp) == DT_NS for m in ctl.odom.messages) >= 2
-    out = plant.output()
-    assert "rejected a non-finite wrench" in out
-    assert "re-publishing (retry 1/1)" in out
-    assert "holding the last command" in out
+    # the plant's /diagnostics counts the rejection and the time-out (hold of u_a)
+    # (>= : the silent controller times out later steps too, and a retry of step 1 gets NaN again)
+    diag.wait(ros, lambda c: min(diag_counts(c) or (0, 0)) >= 1, 10,
+              "rejected_commands and timeouts on /diagnostics", outputs(plant))
 
 
 def test_step_held_until_enough_subscribers(ros):
