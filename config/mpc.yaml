@@ -12,6 +12,22 @@
     # default is no target: it holds the position and yaw of the first odometry until a setpoint
     # (or this parameter) gives a goal. Delete this line for a real vehicle.
     target: [0.0, 0.0, 0.0, 0.0]
+    # offset-free tracking (issue 10, SPEC 11): a Kalman filter estimates a world-frame force
+    # (wind, mass error) and the MPC regulates to the steady state that cancels it, so the
+    # vehicle holds its target despite model mismatch. false = the paper's method (the node's
+    # default when no parameter file is given). Read-only; the estimate is on mpc/disturbance.
+    offset_free: true
+    estimator:                   # core EstimatorOptions (standard deviations, SI units; all > 0)
+      process_position: 0.001    # m per step: linear-model error on positions
+      process_angle: 0.001       # rad
+      process_velocity: 0.01     # m/s
+      process_rate: 0.01         # rad/s
+      process_force: 0.2         # N per step: how fast the disturbance may change
+      meas_position: 0.02        # m: odometry noise
+      meas_angle: 0.005          # rad
+      meas_velocity: 0.05        # m/s
+      meas_rate: 0.02            # rad/s
+      max_force: 5.0             # N: bound on each disturbance component
     solver: daqp                 # daqp (default) | osqp
     discretization: euler        # euler (paper eq. 7) | zoh
     max_setpoint_distance: 20.0  # m: carrot radius; a farther goal is approached, kept and reached
@@ -22,6 +38,7 @@
     publish_path: true           # optional outputs: built only while someone subscribes
     publish_perturbation: true
     publish_markers: true
+    publish_disturbance: true    # mpc/disturbance (Vector3Stamped, N, world frame)
     world_frame: world           # frame of odometry and setpoints; REP-105 names (odom, map) work
     body_frame: base_link
     hardware_id: ""              # /diagnostics hardware_id; "" = the namespace (or node name)

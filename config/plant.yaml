@@ -14,6 +14,8 @@
     autostart: true              # configure + activate at start; false: wait for a lifecycle
                                  # manager or the first reset call
     min_subscribers: 0           # lockstep: hold each step until odom has this many subscribers
+    wind_force: [0.0, 0.0, 0.0]  # N, world frame: a constant force on the vehicle (wind); the MPC
+                                 # does not know it (offset-free mode estimates it)
     publish_clock: true          # lockstep: rosgraph_msgs/Clock on the relative topic "clock"
     world_frame: world           # REP-105 names (odom, map) work; set the MPC's world_frame alike
     body_frame: base_link

@@ -9,7 +9,10 @@ used to carry itself:
   the same command without a new solve;
 - a stamp going back (:func:`~.tracking.is_new_episode`: the plant's reset) starts a new
   episode: warm start and solver state dropped, exactly like a fresh offline episode;
-- the target comes from a :class:`~.guidance.TargetSource` (setpoints now, a trajectory later);
+- the target comes from a :class:`~.guidance.TargetSource` (a fixed target, or a reference over
+  the horizon for trajectories);
+- offset-free MPCs get the command actually sent last as the estimator's input (``applied``:
+  a hover answer to bad odometry included); a new episode starts the estimate afresh;
 - :attr:`problems` keeps ``last_problem`` per condition and clears it when the condition clears.
 """
 from __future__ import annotations
@@ -54,6 +57,7 @@ class GuidanceLoop:
         self._fresh = True  # no solve since the solver was (re)built or reset
         self._last: tuple[int, np.ndarray, StepResult] | None = None  # retry detection
         self._latest_ns: int | None = None  # stamp of the last valid odometry (reset detection)
+        self._applied: np.ndarray | None = None  # last command sent (the estimator's input)
 
     def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
         """New Q_i, R_i diagonals: one build and the QP set-up now; applies from the next
@@ -65,9 +69,13 @@ class GuidanceLoop:
         self.problems.clear("weights")
 
     def restart(self) -> None:
-        """Forget stamps and the hold pose (lifecycle activate): the next odometry is a start."""
+        """Forget stamps and the hold pose (lifecycle activate): the next odometry is a start;
+        a disturbance estimate starts afresh (no command was sent meanwhile)."""
         self._last = None
         self._latest_ns = None
+        self._applied = None
+        if self.mpc.estimator is not None:
+            self.mpc.estimator.reset()
         self.source.new_episode()
 
     def invalid(self, stamp_ns: int, reason: str) -> StepResult:
@@ -75,6 +83,7 @@ class GuidanceLoop:
         self.invalid_odom_count += 1
         self.problems.set("odometry", f"invalid odometry: {reason}")
         self._last = None
+        self._applied = self.hover.copy()
         return StepResult(self.hover.copy(), None, None, "invalid")
 
     def step(self, x: np.ndarray, body_velocity: Sequence[float], body_rate: Sequence[float],
@@ -97,14 +106,17 @@ class GuidanceLoop:
                 self.mpc.prepare()
                 self._fresh = True
             self.source.new_episode()
+            self._applied = None
         self._latest_ns = stamp_ns
         target = self.source.target_for(x, stamp_ns)
         self._fresh = False
-        try:
-            sol = self.mpc.solve(x, target.target)
+        try:  # applied: what the vehicle got last (a hover answer too), for the estimator
+            sol = self.mpc.solve(x, target.target if target.reference is None else target.reference,
+                                 applied=self._applied)
         except (ValueError, np.linalg.LinAlgError) as exc:  # cannot happen for checked input
             return self.invalid(stamp_ns, f"solver error: {exc}")
         self.solves += 1
+        self._applied = sol.u
         if sol.fallback:
             self.fallback_count += 1
             self.problems.set("solver", f"MPC fallback: {sol.status}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
@@ -87,17 +87,21 @@ def carrot(goal: np.ndarray, position: np.ndarray, max_distance: float) -> tuple
 @dataclass(frozen=True)
 class StepTarget:
     """The target of one control step: ``target`` (4,) given to the MPC, the ``goal`` (4,) it
-    leads to (None while holding), ``mode`` ('hold' | 'goal'), and ``distance`` to the goal (m)."""
+    leads to (None while holding), ``mode`` ('hold' | 'goal' | 'trajectory'), ``distance`` to
+    the goal (m), and ``reference``: a :class:`~.reference.Reference` over the horizon the MPC
+    gets instead of ``target`` (trajectories; None for a fixed target)."""
 
     target: np.ndarray
     goal: np.ndarray | None
     mode: str
     distance: float
+    reference: Any = None
 
     @property
     def clamped(self) -> bool:
         """True when the target is a carrot short of the goal."""
-        return self.goal is not None and not np.array_equal(self.target, self.goal)
+        return (self.reference is None and self.goal is not None
+                and not np.array_equal(self.target, self.goal))
 
 
 class TargetSource(Protocol):

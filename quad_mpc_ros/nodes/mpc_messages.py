@@ -1,4 +1,5 @@
-"""Messages of ``mpc_node`` (mpc_guidance): plan, markers and status, built from a core step.
+"""Messages of ``mpc_node`` (mpc_guidance): plan, markers, disturbance and status, built from a
+core step; and the decoding of ``trajectory`` messages (:func:`trajectory_points`).
 
 The node builds the optional ones (perturbation, predicted path, markers) only while someone
 subscribes (each costs ~0.1 ms per step).
@@ -11,14 +12,16 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core import frames
 from ..core.control_loop import GuidanceLoop, StepResult
+from ..core.errors import ValidationError
 from ..core.mpc import MpcSolution
+from ..core.trajectory import TimedPoints, yaw_from_quaternions
 from . import common
 
 
@@ -64,6 +67,45 @@ class PathBuilder:
         return msg
 
 
+def disturbance_msg(d: np.ndarray, frame_id: str, stamp) -> Vector3Stamped:
+    """d̂ (3,) world-frame force (N) -> Vector3Stamped in ``frame_id`` with ``stamp``."""
+    msg = Vector3Stamped()
+    msg.header.frame_id, msg.header.stamp = frame_id, stamp
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in d)
+    return msg
+
+
+def _feed_forward(points, attr: str) -> np.ndarray | None:
+    """(P, 3) linear parts of every point's first velocity / acceleration Twist, None when no
+    point has one; ValidationError when only some points have one."""
+    have = [len(getattr(pt, attr)) > 0 for pt in points]
+    if not any(have):
+        return None
+    if not all(have):
+        raise ValidationError(f"{attr} given for some points only")
+    return np.array([[t.linear.x, t.linear.y, t.linear.z] for t in (getattr(pt, attr)[0] for pt in points)])
+
+
+def trajectory_points(msg, current_yaw: float) -> TimedPoints:
+    """trajectory_msgs/MultiDOFJointTrajectory (mav_msgs style: one joint, the vehicle) ->
+    :class:`TimedPoints`: time_from_start (s), the first transform of each point (translation
+    m, rotation -> yaw; a zero quaternion keeps ``current_yaw``), the linear parts of the first
+    velocity / acceleration (world frame, optional). Values are checked by the target source;
+    raises ValidationError for a point without a transform or partial feed-forward."""
+    points = list(msg.points)
+    if any(len(pt.transforms) == 0 for pt in points):
+        raise ValidationError("every point needs a transform")
+    tfs = [pt.transforms[0] for pt in points]
+    return TimedPoints(
+        times=np.array([pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9 for pt in points]),
+        positions=np.array([[t.translation.x, t.translation.y, t.translation.z] for t in tfs]).reshape(-1, 3),
+        yaws=yaw_from_quaternions(np.array([[t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w]
+                                            for t in tfs]).reshape(-1, 4), current_yaw),
+        velocities=_feed_forward(points, "velocities"),
+        accelerations=_feed_forward(points, "accelerations"),
+        stamp_ns=common.stamp_to_ns(msg.header.stamp), frame_id=msg.header.frame_id)
+
+
 def _marker(ns: str, kind: int, frame_id: str, stamp, rgba: tuple[float, float, float, float]) -> Marker:
     m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD)
     m.header.frame_id, m.header.stamp = frame_id, stamp
@@ -94,9 +136,11 @@ def markers_msg(result: StepResult, frame_id: str, stamp) -> MarkerArray:
 
 
 def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: str,
-                  result: StepResult | None, stale: bool, odom_age: float, rejected: int) -> dict[str, Any]:
-    """The key/values of ``mpc/status`` (keys are a contract: see mpc_node)."""
+                  result: StepResult | None, stale: bool, odom_age: float, rejected: dict[str, int]) -> dict[str, Any]:
+    """The key/values of ``mpc/status`` (keys are a contract: see mpc_node); ``rejected``:
+    counts of rejected 'setpoint' and 'trajectory' messages."""
     tgt = result.target if result is not None else None
+    src = loop.source
     return {
         "stamp": f"{stamp.sec}.{stamp.nanosec:09d}" if stamp is not None else "",
         "status": sol.status if sol is not None else message,
@@ -108,7 +152,11 @@ def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: s
         "solves": loop.solves,
         "fallback_count": loop.fallback_count,
         "invalid_odom_count": loop.invalid_odom_count,
-        "rejected_setpoints": rejected,
+        "rejected_setpoints": rejected.get("setpoint", 0),
+        "trajectories": getattr(src, "accepted_trajectories", 0),
+        "rejected_trajectories": rejected.get("trajectory", 0),
+        "offset_free": loop.mpc.estimator is not None,
+        "disturbance": (sol.disturbance if sol is not None else loop.mpc.disturbance).tolist(),
         "stale": stale,
         "odom_age": float(odom_age),
         "target": tgt.target.tolist() if tgt is not None else [],
@@ -119,7 +167,7 @@ def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: s
 
 
 def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str, active: bool,
-                         stale: bool, rejected: int, ignored: int = 0) -> DiagnosticArray:
+                         stale: bool, rejected: dict[str, int], ignored: int = 0) -> DiagnosticArray:
     """The node's ``/diagnostics`` entry: STALE without odometry while active, WARN with the
     last active problem, else OK ('active' / 'inactive'). ``ignored``: odometry messages
     received while inactive (not answered)."""
@@ -127,8 +175,10 @@ def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str,
     level, message = ((DiagnosticStatus.STALE, "no odometry") if stale and active else
                       (DiagnosticStatus.WARN, problem) if problem else
                       (DiagnosticStatus.OK, "active" if active else "inactive"))
-    values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected, "ignored_odometry": ignored,
-                              "last_problem": problem}
+    values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected.get("setpoint", 0),
+                              "trajectories": getattr(getattr(loop, "source", None), "accepted_trajectories", 0),
+                              "rejected_trajectories": rejected.get("trajectory", 0),
+                              "ignored_odometry": ignored, "last_problem": problem}
     if loop is not None:
         values.update(solves=loop.solves, fallback_count=loop.fallback_count,
                       invalid_odom_count=loop.invalid_odom_count, episodes=loop.episodes)

@@ -5,29 +5,29 @@ and sets the QP up; activate: commands flow; deactivate: none (odometry ignored)
 MPC, goal and topics. ``autostart`` (true) configures and activates at start; invalid parameters
 then end the node with one error line, exit code 1 (else configure fails with the reason).
 
-Topics (relative; QoS overrides enabled on all, see config/qos_overrides.yaml): subscribes
-``odom`` (Odometry, REP-147; best effort, depth 5: matches reliable and best-effort publishers)
-and ``setpoint`` (PoseStamped in ``world_frame``); publishes per odometry ``cmd/wrench``
-(WrenchStamped, body frame, odometry's stamp; keep-last 10), ``mpc/status`` (DiagnosticArray,
-keys of mpc_messages.status_values) and, only while subscribed, ``mpc/perturbation`` (g, (N, 4)),
-``mpc/predicted_path`` (Path), ``mpc/markers`` (target, carrot, horizon); ``/diagnostics`` ~1 Hz
-(OK / WARN: last problem / STALE; ``hardware_id``). Control runs on message stamps, timers on a
-steady clock: fine with ``use_sim_time`` on a per-vehicle clock (``-r /clock:=/<ns>/clock``).
+Topics (relative; QoS overrides on all, config/qos_overrides.yaml): subscribes ``odom`` (Odometry,
+REP-147; best effort, depth 5), ``setpoint`` (PoseStamped) and ``trajectory`` (MultiDOFJointTrajectory,
+mav_msgs style: timed transforms, optional velocities / accelerations; times from the header stamp,
+node clock, stamp 0 = now), both in ``world_frame``; publishes per odometry ``cmd/wrench`` (body frame,
+odometry's stamp), ``mpc/status`` (DiagnosticArray, keys of mpc_messages.status_values) and, while
+subscribed, ``mpc/disturbance`` (Vector3Stamped: d̂, N, world frame; zeros in paper mode),
+``mpc/perturbation`` (g, (N, 4)), ``mpc/predicted_path``, ``mpc/markers``; ``/diagnostics`` ~1 Hz.
+Control runs on message stamps, timers on a steady clock (per-vehicle ``-r /clock:=/<ns>/clock``).
 
-Targets (core.guidance.SetpointTarget): without a goal the node holds the position and yaw of
-the first odometry (per episode). A goal comes from ``setpoint`` or the ``target`` parameter
-([x, y, z(, yaw)]; unset by default; config/mpc.yaml sets the paper's origin); the newer wins.
-Each step the MPC's target is the goal clamped to ``max_setpoint_distance`` from the vehicle (a
-carrot), so a far goal is kept and reached. Protocol (core.control_loop): unusable odometry gets
-the hover command; lockstep retries get the same answer; stamps going back start a new episode.
-Odometry frame ids other than ``world_frame`` / ``body_frame`` get one WARN.
+Targets (core.trajectory.GuidanceTarget): hold the first odometry's pose (per episode) until a goal
+(``setpoint``, ``target`` parameter [x, y, z(, yaw)]) or a ``trajectory`` comes; the newest wins, a
+finished trajectory holds its last point. Far goals: a carrot ``max_setpoint_distance`` away; a
+trajectory whose point now is farther is rejected (one the vehicle fell behind is rejoined by a
+carrot). Rejections give the reason (``last_problem``) and count (``rejected_setpoints|trajectories``).
+Protocol (core.control_loop): bad odometry gets the hover command; lockstep retries the same answer;
+stamps going back start a new episode. Odometry frames other than world/body frame: one WARN.
 
-Parameters (declared in mpc_parameters, defaults in config/mpc.yaml): live ``q_weights`` (12),
-``r_weights`` (4) (one MPC build per valid change; rejected ones keep the old weights),
-``target``; read-only ``vehicle.*``, ``limits.*``, ``dt``, ``horizon``, ``solver``,
-``discretization``, ``max_setpoint_distance`` (20 m), ``odom_timeout``, ``odom_max_*``,
-``publish_path|perturbation|markers``, ``world_frame`` (world; REP-105 ``odom``/``map`` by
-parameter), ``body_frame``, ``hardware_id``, ``autostart``. Floats take integers, keep type.
+Parameters (mpc_parameters; defaults in config/mpc.yaml): live ``q_weights`` (12), ``r_weights`` (4)
+(one build per valid change), ``target``; read-only ``offset_free`` (false: the paper's method;
+config/mpc.yaml: true), ``estimator.*`` (core EstimatorOptions), ``vehicle.*``, ``limits.*``, ``dt``,
+``horizon``, ``solver``, ``discretization``, ``max_setpoint_distance`` (20 m), ``odom_timeout``,
+``odom_max_*``, ``publish_path|perturbation|markers|disturbance``, ``world_frame`` (REP-105 ``odom``,
+``map`` work), ``body_frame``, ``hardware_id``, ``autostart``. Floats take integers, keep type.
 """
 from __future__ import annotations
 
@@ -35,19 +35,18 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from .. import names
 from ..core.control_loop import GuidanceLoop, StepResult
 from ..core.guidance import parse_setpoint
-from ..core.weights import validate_weights
 from . import common, mpc_messages, mpc_parameters
 from .common import COMMAND_QOS, MONITOR_QOS, ODOM_SUB_QOS
 
@@ -94,20 +93,22 @@ class MpcNode(LifecycleNode):
         pub = lambda t, n, q: self.create_publisher(t, n, q, qos_overriding_options=o)  # noqa: E731
         self._cmd_pub = pub(WrenchStamped, names.WRENCH, COMMAND_QOS)
         self._pert_pub = pub(Float64MultiArray, names.PERTURBATION, MONITOR_QOS)
+        self._dist_pub = pub(Vector3Stamped, names.DISTURBANCE, MONITOR_QOS)
         self._path_pub = pub(Path, names.PREDICTED_PATH, MONITOR_QOS)
         self._marker_pub = pub(MarkerArray, names.MARKERS, MONITOR_QOS)
         self._status_pub = pub(DiagnosticArray, names.STATUS, MONITOR_QOS)
         self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
-        subs = [self.create_subscription(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS, qos_overriding_options=o),
-                self.create_subscription(PoseStamped, names.SETPOINT, self._on_setpoint, MONITOR_QOS,
-                                         qos_overriding_options=o)]
+        sub = lambda t, n, cb, q: self.create_subscription(t, n, cb, q, qos_overriding_options=o)  # noqa: E731
+        subs = [sub(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS), sub(PoseStamped, names.SETPOINT,
+                self._on_setpoint, MONITOR_QOS), sub(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory,
+                                                     MONITOR_QOS)]
         steady = common.steady_clock()
         timers = [self.create_timer(min(0.25, self.cfg.odom_timeout / 2.0), self._check_stale, clock=steady),
                   self.create_timer(1.0, self._publish_diagnostics, clock=steady)]
-        self._entities = [self._cmd_pub, self._pert_pub, self._path_pub, self._marker_pub, self._status_pub,
+        self._entities = [self._cmd_pub, self._pert_pub, self._dist_pub, self._path_pub, self._marker_pub, self._status_pub,
                           self._diag_pub, *subs, *timers]
         self._path = mpc_messages.PathBuilder(self.world_frame, common.seconds_to_ns(self.params.dt))
-        self.rejected_setpoints, self._ignored, self._stale, self._frames_warned = 0, 0, False, False
+        self.rejected, self._ignored, self._stale, self._frames_warned = {"setpoint": 0, "trajectory": 0}, 0, False, False
         self._last_odom_time, self._last_stamp, self._last_result = time.monotonic(), None, None
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -130,25 +131,8 @@ class MpcNode(LifecycleNode):
 
     # -- parameters -----------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
-        """Validate weight/target changes; one MPC build for a valid weight change (else the
-        old weights stay and the reason is returned)."""
-        new = {p.name: p.value for p in params if p.name in ("q_weights", "r_weights", "target")}
-        try:
-            target = None if new.get("target") is None else common.as_float_list(new["target"], "target", (3, 4))
-            if "q_weights" in new or "r_weights" in new:
-                q = common.as_float_list(new.get("q_weights", self.get_parameter("q_weights").value), "q_weights")
-                r = common.as_float_list(new.get("r_weights", self.get_parameter("r_weights").value), "r_weights")
-                if self.loop is not None:
-                    self.loop.set_weights(q, r)
-                    self.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}", throttle_duration_sec=2.0)
-                else:
-                    validate_weights(q, r)
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            self.get_logger().warn(f"parameter change {sorted(new)} rejected: {exc}")
-            return SetParametersResult(successful=False, reason=f"rejected: {exc}")
-        if target is not None and self.loop is not None:
-            self.loop.source.set_goal(target)
-        return SetParametersResult(successful=True)
+        """Weight / target changes, checked (mpc_parameters.apply_changes); rejected: reason."""
+        return mpc_parameters.apply_changes(self, self.loop, params)
 
     # -- odometry -> command --------------------------------------------------------------
     def _on_odom(self, msg: Odometry) -> None:
@@ -190,8 +174,10 @@ class MpcNode(LifecycleNode):
                              sol.status, result)
 
     def _publish_optional(self, result: StepResult, stamp, ns: int) -> None:
-        """Perturbation, path and markers: built only while someone subscribes."""
+        """Disturbance, perturbation, path and markers: built only while someone subscribes."""
         sol = result.solution
+        if self.cfg.publish["disturbance"] and self._dist_pub.get_subscription_count():
+            self._dist_pub.publish(mpc_messages.disturbance_msg(sol.disturbance, self.world_frame, stamp))
         if self.cfg.publish["perturbation"] and self._pert_pub.get_subscription_count():
             self._pert_pub.publish(mpc_messages.perturbation_msg(sol.g))
         if self.cfg.publish["path"] and self._path_pub.get_subscription_count():
@@ -203,7 +189,7 @@ class MpcNode(LifecycleNode):
         values = mpc_messages.status_values(
             self.loop, stamp, None if result is None else result.solution, message,
             result if result is not None else self._last_result, self._stale,
-            time.monotonic() - self._last_odom_time, self.rejected_setpoints)
+            time.monotonic() - self._last_odom_time, self.rejected)
         self._status_pub.publish(common.diagnostic_array(
             stamp, f"{self.get_fully_qualified_name()}: mpc", level, message, values, self.cfg.hardware_id))
 
@@ -223,21 +209,30 @@ class MpcNode(LifecycleNode):
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(mpc_messages.guidance_diagnostics(
             self.loop, self._now_stamp(), f"{self.get_name()}: guidance", self.cfg.hardware_id, self._active,
-            self._stale, self.rejected_setpoints, self._ignored))
+            self._stale, self.rejected, self._ignored))
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        try:
-            goal = parse_setpoint([p.x, p.y, p.z], [o.x, o.y, o.z, o.w], msg.header.frame_id,
-                                  self.world_frame, self.loop.source.current_yaw())
-        except ValueError as exc:
-            self.rejected_setpoints += 1
-            self.loop.problems.set("setpoint", f"setpoint rejected: {exc}")
-            self.get_logger().warn(f"setpoint rejected: {exc}", throttle_duration_sec=1.0)
-            return
-        self.loop.problems.clear("setpoint")
-        self.loop.source.set_goal(goal)
+        self._take("setpoint", lambda: self.loop.source.set_goal(parse_setpoint(
+            [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], msg.header.frame_id, self.world_frame,
+            self.loop.source.current_yaw())))
 
+    def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
+        self._take("trajectory", lambda: self.loop.source.set_trajectory(
+            mpc_messages.trajectory_points(msg, self.loop.source.current_yaw())))
+
+    def _take(self, kind: str, apply) -> None:
+        """Apply a setpoint / trajectory; a bad one is rejected with the reason (status, log)."""
+        if self.loop is None:
+            return
+        try:
+            apply()
+        except ValueError as exc:
+            self.rejected[kind] += 1
+            self.loop.problems.set(kind, f"{kind} rejected: {exc}")
+            self.get_logger().warn(f"{kind} rejected: {exc}", throttle_duration_sec=1.0)
+            return
+        self.loop.problems.clear(kind)
 
 def main(args: list[str] | None = None) -> int:
     """Run the MPC node until SIGINT / SIGTERM; exit code 1 on invalid parameters."""

@@ -9,11 +9,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
+from ..core import mpc_config
 from ..core.control_loop import GuidanceLoop
-from ..core.guidance import OdometryLimits, SetpointTarget
+from ..core.errors import ConfigError as CoreConfigError
+from ..core.estimator import EstimatorOptions
+from ..core.guidance import OdometryLimits
 from ..core.mpc import MPC, MpcOptions
+from ..core.trajectory import GuidanceTarget
 from ..core.params import QuadParams
 from ..core.weights import PAPER_LEARNED, validate_weights
 from . import common
@@ -26,7 +31,7 @@ _POSITIVE = {"max_setpoint_distance": (20.0, "carrot radius: the target is the g
              "odom_max_position": (1e4, "odometry position bound (m)"),
              "odom_max_speed": (100.0, "odometry speed bound (m/s)"),
              "odom_max_rate": (100.0, "odometry body-rate bound (rad/s)")}
-OPTIONAL = ("path", "perturbation", "markers")
+OPTIONAL = ("path", "perturbation", "markers", "disturbance")
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,7 @@ class MpcNodeConfig:
     vehicle: QuadParams
     solver: str
     discretization: str
+    options: MpcOptions
     max_setpoint_distance: float
     odom_timeout: float
     odom_limits: OdometryLimits
@@ -57,6 +63,7 @@ def declare(node) -> MpcNodeConfig:
     vehicle = common.vehicle_parameters(node, horizon=True)
     solver = common.as_choice(d(node, "solver", "daqp", "QP back-end"), "solver", SOLVERS)
     disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization", DISCRETIZATIONS)
+    options = mpc_options(node, solver, disc)
     val = {k: common.as_float(d(node, k, v, doc), k, positive=True) for k, (v, doc) in _POSITIVE.items()}
     publish = {k: bool(d(node, f"publish_{k}", True, f"publish mpc/{k} (only built while subscribed)"))
                for k in OPTIONAL}
@@ -64,10 +71,26 @@ def declare(node) -> MpcNodeConfig:
     body = str(d(node, "body_frame", "base_link", "frame of the vehicle and the wrench"))
     hw = str(d(node, "hardware_id", "", "diagnostics hardware_id ('' = the namespace)"))
     return MpcNodeConfig(
-        vehicle, solver, disc, val["max_setpoint_distance"], val["odom_timeout"],
+        vehicle, solver, disc, options, val["max_setpoint_distance"], val["odom_timeout"],
         OdometryLimits(val["odom_max_position"], val["odom_max_speed"], val["odom_max_rate"]),
         publish, world, body, hw or node.get_namespace().strip("/") or node.get_name(),
     )
+
+
+def mpc_options(node, solver: str, discretization: str) -> MpcOptions:
+    """Declare ``offset_free`` (default false: the paper's method) and ``estimator.*`` (the
+    EstimatorOptions fields and defaults); the checked MpcOptions (core.mpc_config, the same
+    mapping an offline twin uses). Raises ConfigError naming the parameter."""
+    base = EstimatorOptions()
+    values = {"solver": solver, "discretization": discretization,
+              "offset_free": common.declare(node, "offset_free", False, "offset-free tracking: disturbance "
+                                            "estimate + steady-state target (SPEC 11)")}
+    for name, field in mpc_config.ESTIMATOR_PARAMETERS.items():
+        values[name] = common.declare(node, name, float(getattr(base, field)), f"EstimatorOptions.{field}")
+    try:
+        return mpc_config.mpc_options(values)
+    except CoreConfigError as exc:
+        raise common.ConfigError(str(exc)) from None
 
 
 def weights(node) -> tuple[np.ndarray, np.ndarray]:
@@ -84,19 +107,42 @@ def build_loop(node, cfg: MpcNodeConfig) -> GuidanceLoop:
     """The MPC (QP set up) and its target source from the current parameters; ConfigError."""
     q, r = weights(node)
     try:
-        mpc = MPC(cfg.vehicle, q, r, options=MpcOptions(discretization=cfg.discretization, solver=cfg.solver))
+        mpc = MPC(cfg.vehicle, q, r, options=cfg.options)
         mpc.prepare()  # QP set-up now, not in the first constrained control step
     except (ValueError, ImportError, np.linalg.LinAlgError) as exc:
         raise common.ConfigError(f"cannot set up the MPC: {exc}") from None
-    source = SetpointTarget(cfg.max_setpoint_distance)
+    source = GuidanceTarget(cfg.max_setpoint_distance, cfg.vehicle.dt, cfg.vehicle.horizon, cfg.world_frame)
     target = node.get_parameter("target").value
     if target is not None:
         source.set_goal(common.as_float_list(target, "target", (3, 4)))
     return GuidanceLoop(mpc, source, cfg.odom_limits)
 
 
+def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResult:
+    """Validate changes of ``q_weights`` / ``r_weights`` / ``target``; one MPC build for a valid
+    weight change (else the old weights stay and the reason is returned)."""
+    new = {p.name: p.value for p in params if p.name in ("q_weights", "r_weights", "target")}
+    try:
+        target = None if new.get("target") is None else common.as_float_list(new["target"], "target", (3, 4))
+        if "q_weights" in new or "r_weights" in new:
+            q = common.as_float_list(new.get("q_weights", node.get_parameter("q_weights").value), "q_weights")
+            r = common.as_float_list(new.get("r_weights", node.get_parameter("r_weights").value), "r_weights")
+            if loop is not None:
+                loop.set_weights(q, r)
+                node.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}", throttle_duration_sec=2.0)
+            else:
+                validate_weights(q, r)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        node.get_logger().warn(f"parameter change {sorted(new)} rejected: {exc}")
+        return SetParametersResult(successful=False, reason=f"rejected: {exc}")
+    if target is not None and loop is not None:
+        loop.source.set_goal(target)
+    return SetParametersResult(successful=True)
+
+
 def describe(loop: GuidanceLoop, cfg: MpcNodeConfig) -> str:
     """One log line about a configured loop."""
     mpc, goal = loop.mpc, loop.source.goal
-    return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, q={mpc.q.tolist()}, "
+    return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, "
+            f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, q={mpc.q.tolist()}, "
             f"r={mpc.r.tolist()}, goal {'none: hold on start' if goal is None else goal.tolist()}")

@@ -25,8 +25,8 @@ hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected
 
 Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
 ``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
-``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``,
-``world_frame`` (world), ``body_frame``, ``hardware_id``, ``vehicle.*``.
+``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``, ``wind_force``
+(constant world-frame force, N), ``world_frame`` (world), ``body_frame``, ``hardware_id``, ``vehicle.*``.
 """
 from __future__ import annotations
 
@@ -167,7 +167,7 @@ class PlantNode(LifecycleNode):
             self.get_logger().info(f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
 
     def _integrate(self, u: np.ndarray) -> None:
-        self._x = plant_step(self._x, u, self.params, self.params.dt, self.cfg.substeps)
+        self._x = plant_step(self._x, u, self.params, self.params.dt, self.cfg.substeps, self.cfg.wind_force)
         if not np.all(np.isfinite(self._x)) and not self._diverged_logged:
             self.get_logger().error("state became non-finite (diverging controller?); call reset")
             self._diverged_logged = True

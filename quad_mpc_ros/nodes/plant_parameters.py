@@ -29,6 +29,7 @@ class PlantConfig:
     world_frame: str
     body_frame: str
     hardware_id: str
+    wind_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def declare(node) -> PlantConfig:
@@ -53,8 +54,10 @@ def declare(node) -> PlantConfig:
     world = str(d(node, "world_frame", "world", "odometry frame_id (REP-105: odom, map)"))
     body = str(d(node, "body_frame", "base_link", "odometry child_frame_id"))
     hw = str(d(node, "hardware_id", "", "diagnostics hardware_id ('' = the namespace)"))
+    wind = common.as_float_list(d(node, "wind_force", [0.0, 0.0, 0.0], "constant world-frame force on the "
+                                  "vehicle (N), e.g. wind; not known to the MPC"), "wind_force", (3,))
     return PlantConfig(vehicle, mode, substeps, timeout, lockstep, clock, world, body,
-                       hw or node.get_namespace().strip("/") or node.get_name())
+                       hw or node.get_namespace().strip("/") or node.get_name(), tuple(wind.tolist()))
 
 
 def initial_pose(node, overrides: dict | None = None) -> tuple[np.ndarray, float]:
