@@ -21,7 +21,7 @@ yaws and optional velocity / acceleration feed-forward (world frame).
   step flies a carrot toward that point as a fixed target, like a far setpoint.
 - A trajectory is kept across episodes (like a goal); its times stay relative to its start.
 
-Yaw: the MPC relinearises when the heading of r_0 changes (a model build, a few ms): a
+Yaw: the MPC relinearises when the heading of r_0 changes (a model build, ~6 ms here): a
 trajectory with constant yaw costs nothing extra, one that turns rebuilds at each step it turns.
 """
 from __future__ import annotations
