@@ -187,7 +187,7 @@ def test_realtime_stale_command_falls_back_to_hover(ros):
 
 @pytest.mark.parametrize(
     "name, value",
-    [("mode", "bogus"), ("initial_position", [1.0, 2.0])],
+    [("mode", "bogus"), ("initial_position", [1.0, 2.0]), ("wind_force", [1.0, 2.0])],
 )
 def test_invalid_parameters_exit_nonzero(ros, name, value):
     argv = node_command("plant_node") + ["--ros-args", "-p", f"{name}:={_param_literal(value)}"]

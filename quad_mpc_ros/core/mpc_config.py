@@ -15,6 +15,7 @@ reads ROS parameter files (``config/mpc.yaml``, later files win) for node ``mpc_
 """
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 from pathlib import Path
 from collections.abc import Mapping, Sequence
@@ -42,9 +43,11 @@ def flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _number(value: Any, name: str) -> float:
+def _positive(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"parameter '{name}' must be a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"parameter '{name}' must be finite and > 0, got {value!r}")
     return float(value)
 
 
@@ -52,12 +55,9 @@ def estimator_options(values: Mapping[str, Any]) -> EstimatorOptions:
     """EstimatorOptions from ``estimator.*`` values (missing ones: defaults); ConfigError naming
     the parameter for a non-number or a value that is not finite and > 0."""
     flat = flatten(values)
-    kwargs = {field: _number(flat[name], name) for name, field in ESTIMATOR_PARAMETERS.items()
+    kwargs = {field: _positive(flat[name], name) for name, field in ESTIMATOR_PARAMETERS.items()
               if flat.get(name) is not None}
-    try:
-        return EstimatorOptions(**kwargs)
-    except ValueError as exc:
-        raise ConfigError(f"estimator parameters: {exc}") from None
+    return EstimatorOptions(**kwargs)
 
 
 def mpc_options(values: Mapping[str, Any]) -> MpcOptions:
