@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 
 from . import frames
 from .errors import ValidationError
+from .reference import Reference
 from .validation import finite_float
 
 
@@ -95,7 +96,7 @@ class StepTarget:
     goal: np.ndarray | None
     mode: str
     distance: float
-    reference: Any = None
+    reference: Reference | None = None
 
     @property
     def clamped(self) -> bool:
