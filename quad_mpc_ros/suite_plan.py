@@ -177,6 +177,8 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     if opts.tune:
         tuner_files = config_files("tuner", opts.tuner_params)
         tuner_over: dict[str, Any] = dict(sim, shutdown_on_finish=True)
+        # tuning through ROS is the paper's method, as offline `quad-mpc tune` by default
+        mpc_over.setdefault("offset_free", False)
         if len(fleet) > 1:  # one tuner for every vehicle: no single vehicle's clock to follow
             tuner_over.update(use_sim_time=False, vehicles=[v[len(ns):].strip("/") for v in fleet])
         if opts.tune_out:

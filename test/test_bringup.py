@@ -17,8 +17,10 @@ from ros_node_helpers import Collector
 
 from quad_mpc_ros.commands import bringup
 from quad_mpc_ros.core.episode import run_episode
+from quad_mpc_ros.core.mpc_config import mpc_options_from_files
 from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.core.weights import PAPER_LEARNED
+from quad_mpc_ros.resources import config_path
 from quad_mpc_ros.nodes import common
 
 REPO = Path(__file__).resolve().parent.parent
@@ -114,7 +116,8 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
     res = ros.run(QUAD_MPC + ["demo", "--out", str(out)], timeout=180)
     assert res.returncode == 0, res.stdout + res.stderr
     s = json.loads((out / "summary.json").read_text())
-    offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r)
+    offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r,
+                          options=mpc_options_from_files([config_path("mpc.yaml")]))
     assert s["steps"] == 150
     assert s["cost"] == pytest.approx(offline.cost, rel=1e-6)
     assert s["final_error"] == pytest.approx(offline.final_position_error, rel=1e-6)

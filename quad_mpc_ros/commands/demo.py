@@ -157,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.episode import PAPER_START, run_episode
     from ..core.weights import TRIAL_AND_ERROR, resolve_weights
     from ..suite import NODE_MODULES, NodeSuite, child_env, node_argv
+    from ..core.mpc_config import mpc_options_from_files
     from ..suite_plan import config_files
 
     if args.steps < 1:
@@ -244,8 +245,10 @@ def run(args: argparse.Namespace) -> int:
         m = monitor.status[s]["method"]
         methods[m] = methods.get(m, 0) + 1
     g0 = np.array([p[0:4] for p in monitor.perturbations[: args.steps]])
-    offline = run_episode(ws.q, ws.r, steps=args.steps)
-    trial = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=args.steps)
+    # the offline twin of the node as configured (config/mpc.yaml: offset-free on a vehicle)
+    options = mpc_options_from_files(config_files("mpc"))
+    offline = run_episode(ws.q, ws.r, steps=args.steps, options=options)
+    trial = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=args.steps, options=options)
     sim_time = float(times[-1] - times[0])
     wall = monitor.odom_time[stamps[-1]] - monitor.odom_time[stamps[0]]  # the plant's publish times
     summary = {
