@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup test test-slow demo bench clean
+.PHONY: setup test test-slow demo bench figures clean
 
 setup: $(STAMP)
 
@@ -30,6 +30,10 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py
+
+# The figures of docs/ and docs/figures/figures.json, deterministically (a few minutes).
+figures: $(STAMP)
+	$(VENV)/bin/quad-mpc figures --out docs/figures
 
 clean:
 	rm -rf $(VENV) build *.egg-info
