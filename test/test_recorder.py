@@ -180,10 +180,12 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def readme_recipe() -> list[list[str]]:
-    """The README's ``ros2 run quad_mpc_ros ...`` lines, split (executable first)."""
-    lines = [ln.split("#")[0].split() for ln in (REPO / "README.md").read_text().splitlines()
-             if ln.startswith("ros2 run quad_mpc_ros ")]
-    return [ln[3:] for ln in lines]
+    """The ``ros2 run quad_mpc_ros ...`` lines of the README's first "Quick start with ROS"
+    block, split (executable first)."""
+    from readme_recipes import code_blocks, commands
+
+    block = code_blocks("Quick start with ROS")[0]
+    return [cmd[3:] for cmd in commands(block) if cmd[:3] == ["ros2", "run", "quad_mpc_ros"]]
 
 
 def test_readme_ros2_run_recipe_records_from_the_first_step(ros, tmp_path):
