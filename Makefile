@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup test test-slow demo bench figures clean
+.PHONY: setup test test-slow demo bench clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(PY) bench/run_all.py
 
 # The figures of docs/ and docs/figures/figures.json, deterministically (a few minutes).
+.PHONY: figures
 figures: $(STAMP)
 	$(VENV)/bin/quad-mpc figures --out docs/figures
 
