@@ -31,5 +31,10 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run_all.py
 
+# The figures of docs/ and docs/figures/figures.json, deterministically (a few minutes).
+.PHONY: figures
+figures: $(STAMP)
+	$(VENV)/bin/quad-mpc figures --out docs/figures
+
 clean:
 	rm -rf $(VENV) build *.egg-info
