@@ -5,7 +5,15 @@
 
 import os
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str) -> str:
+    """``quad_mpc_ros.__version__``, read lazily from package.xml (see ``version.py``)."""
+    if name == "__version__":
+        from .version import package_version
+
+        return package_version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 # The matrices here are small (at most 360 x 120): OpenBLAS's thread pool makes their products
 # several times slower, much more so on a loaded machine (bench: episode 3.3x, MPC set-up 7.9x).

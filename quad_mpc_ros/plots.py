@@ -6,7 +6,7 @@ The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) an
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -27,6 +27,22 @@ def _save(fig, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     _pyplot().close(fig)
     return path
+
+
+def labelled_boxplot(ax, data: Sequence[Sequence[float]], labels: Sequence[str]) -> None:
+    """One box per entry of ``data``, labelled on the x axis, on any matplotlib from 3.6 on.
+
+    ``Axes.boxplot`` names its label argument ``labels`` before matplotlib 3.9 and
+    ``tick_labels`` from 3.9 on (``labels`` is then deprecated); setting the ticks afterwards
+    works on both (Ubuntu Noble ships 3.6.3).
+
+    Raises:
+        ValueError: ``data`` and ``labels`` differ in length.
+    """
+    if len(data) != len(labels):
+        raise ValueError(f"{len(data)} boxes but {len(labels)} labels")
+    ax.boxplot(data)
+    ax.set_xticks(range(1, len(labels) + 1), list(labels))
 
 
 def plot_positions(

@@ -12,6 +12,10 @@ from pathlib import Path
 
 import pytest
 
+# The MPC benchmark compares against a CVXPY formulation: a benchmark-only dependency
+# (requirements-test.txt) that a ROS install from package.xml does not have.
+pytest.importorskip("cvxpy", reason="cvxpy (benchmark-only, requirements-test.txt) is not installed")
+
 RUN_ALL = Path(__file__).resolve().parents[1] / "bench" / "run_all.py"
 
 

@@ -20,6 +20,10 @@ from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
 from ros_node_helpers import Collector
 
+# rosbags, the independent reader these tests compare against, has no rosdep key: a ROS
+# install without the pip-only test dependencies skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency: requirements-pip-only.txt) is not installed"
+
 REPO = Path(__file__).resolve().parent.parent
 QUAD_MPC = [sys.executable, "-m", "quad_mpc_ros.cli"]
 
@@ -114,7 +118,7 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
                  "fig6_perturbations.png"):
         assert (out / name).stat().st_size > 0
     # the whole flight is in the log, readable by an independent reader (rosbags) ...
-    from rosbags.highlevel import AnyReader
+    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
 
     assert s["mcap"] is not None
     counts: dict[str, int] = {}

@@ -17,6 +17,10 @@ from quad_mpc_ros.mcap_io.reader import LogReader, McapLogError, TruncatedLogErr
 from quad_mpc_ros.mcap_io.recover import recover
 from quad_mpc_ros.mcap_io.writer import McapLogWriter, WriterOptions
 
+# rosbags, the independent reader these tests compare against, has no rosdep key: a ROS
+# install without the pip-only test dependencies skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency: requirements-pip-only.txt) is not installed"
+
 TYPES = {
     "/odom": "nav_msgs/msg/Odometry",
     "/cmd/wrench": "geometry_msgs/msg/WrenchStamped",
@@ -119,7 +123,9 @@ def test_split_type_name_rejects_malformed(bad):
 @pytest.mark.parametrize("type_name", [*TYPES.values(), "rosgraph_msgs/msg/Clock", "rcl_interfaces/msg/Log"])
 def test_full_definition_hash_matches_ros_build(type_name):
     """rosbags' RIHS01 of our concatenated text == the hash the ROS build generated."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    typesys = pytest.importorskip("rosbags.typesys", reason=NO_ROSBAGS)
+    Stores, get_types_from_msg, get_typestore = (
+        typesys.Stores, typesys.get_types_from_msg, typesys.get_typestore)
 
     cache = defs.DefinitionCache()
     definition = cache.definition(type_name)
@@ -156,7 +162,7 @@ def test_missing_definition_gives_empty_schema_not_crash():
 
 # -- QoS metadata ---------------------------------------------------------------------------
 def test_qos_yaml_round_trip_and_rosbags_reads_it():
-    from rosbags.rosbag2.metadata import parse_qos
+    parse_qos = pytest.importorskip("rosbags.rosbag2.metadata", reason=NO_ROSBAGS).parse_qos
 
     profiles = [
         qos.make_profile(reliability=2, durability=1, depth=5, deadline_ns=1_500_000_000),
@@ -208,7 +214,7 @@ def test_adapt_request_to_offers(offers, expected):
 
 # -- writer / reader ------------------------------------------------------------------------
 def test_round_trip_own_reader_rclpy_and_rosbags(tmp_path):
-    from rosbags.highlevel import AnyReader
+    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
 
     path = tmp_path / "log.mcap"
     written = write_sample_log(path, count=3)
@@ -320,7 +326,7 @@ def _truncation_points(size: int) -> list[int]:
 
 def test_truncated_anywhere_recovers_a_prefix(tmp_path):
     """Cut a complete log at many offsets: readers refuse it clearly, recovery keeps a prefix."""
-    from rosbags.highlevel import AnyReader
+    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
 
     full = tmp_path / "full.mcap"
     written = write_sample_log(full, count=6, options=WriterOptions(chunk_size=1500))

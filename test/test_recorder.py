@@ -18,6 +18,10 @@ from quad_mpc_ros.mcap_io.qos import parse_qos_yaml
 from quad_mpc_ros.mcap_io.reader import LogReader, TruncatedLogError, deserialize_ros, message_class
 from quad_mpc_ros.mcap_io.recover import recover
 
+# rosbags, the independent reader these tests compare against, has no rosdep key: a ROS
+# install without the pip-only test dependencies skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency: requirements-pip-only.txt) is not installed"
+
 DISCOVERY_TIMEOUT = 30.0
 
 
@@ -39,7 +43,7 @@ def readable_count(path: Path, topic: str) -> int:
 
 
 def test_round_trip_all_types_sigint(ros, tmp_path):
-    from rosbags.highlevel import AnyReader
+    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
 
     out = tmp_path / "run.mcap"
     rec = start_recorder(ros, out)
@@ -139,7 +143,7 @@ def test_qos_matching_and_topic_selection_from_param_file(ros, tmp_path):
 
 
 def test_sigkill_keeps_every_closed_chunk(ros, tmp_path):
-    from rosbags.highlevel import AnyReader
+    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
     from std_msgs.msg import String
 
     out = tmp_path / "killed.mcap"

@@ -47,20 +47,18 @@ def plot_boxes(per_weights: dict, path: Path) -> None:
     """Box plots per weight set: eq. 14 cost (log scale) and max angle (deg)."""
     import math
 
-    import matplotlib
+    from ..plots import _pyplot, labelled_boxplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     names = list(per_weights)
     fig, axes = plt.subplots(1, 2, figsize=(max(7, 2.2 * len(names) + 3), 4.5))
     costs = [[m.cost for m in per_weights[n]] for n in names]
     angles = [[math.degrees(m.max_angle) for m in per_weights[n] if math.isfinite(m.max_angle)]
               for n in names]
-    axes[0].boxplot(costs, tick_labels=names)
+    labelled_boxplot(axes[0], costs, names)
     axes[0].set_yscale("log")
     axes[0].set_ylabel("cost (eq. 14)")
-    axes[1].boxplot(angles, tick_labels=names)
+    labelled_boxplot(axes[1], angles, names)
     axes[1].set_ylabel("max |phi|, |theta| (deg)")
     for ax in axes:
         ax.tick_params(axis="x", rotation=20)
