@@ -34,6 +34,7 @@ test-slow: $(STAMP)
 # matplotlib 3.7.3 for Noble's 3.6.3, which has no 3.12 wheel), every other pin as in
 # requirements*.txt: tools/override_pins.py substitutes the pins of constraints-noble.txt.
 $(NOBLE_STAMP): requirements.txt requirements-test.txt constraints-noble.txt setup.py setup.cfg package.xml tools/install_ros_layout.sh tools/override_pins.py
+	@test -n "$(PYTHON312)" || { echo "test-noble: no python3.12 found; set PYTHON312=/path/to/python3.12" >&2; exit 1; }
 	test -x $(NOBLE_VENV)/bin/python || $(PYTHON312) -m venv $(NOBLE_VENV)
 	$(NOBLE_VENV)/bin/python -m pip install -q --upgrade pip
 	$(PYTHON312) tools/override_pins.py constraints-noble.txt requirements.txt requirements-test.txt > $(NOBLE_VENV)/requirements-noble.txt
@@ -48,8 +49,8 @@ test-noble: $(NOBLE_STAMP)
 
 # colcon build + test in a throw-away workspace, as a ROS user would (tools/colcon_check.sh):
 # plain and --symlink-install builds, colcon test, colcon test-result.
-test-colcon: $(STAMP)
-	sh tools/colcon_check.sh $(COLCON_WS) $(PY)
+test-colcon:
+	sh tools/colcon_check.sh $(COLCON_WS) $(PYTHON)
 
 # The paper scenario through plant_node + mpc_node + recorder_node in lockstep, then the
 # paper's figures again from the MCAP log alone.

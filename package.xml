@@ -42,6 +42,10 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- rosbags: an independent MCAP and CDR reader the tests compare this package's against -->
+  <test_depend>python3-rosbags-pip</test_depend>
+  <!-- validates this file in the tests, as colcon, rosdep and bloom read it -->
+  <test_depend>python3-catkin-pkg-modules</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

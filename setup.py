@@ -5,17 +5,58 @@ Runtime dependencies are pinned in requirements.txt (PyPI set-up) and declared i
 a real ROS installation does not try to pip-install rclpy. Version, maintainer and URLs come
 from package.xml, their one source.
 """
+import shutil
 import xml.etree.ElementTree as ElementTree
 from glob import glob
 from pathlib import Path
 
 from setuptools import find_packages, setup
+from setuptools.command.develop import develop
+from setuptools.command.install_scripts import install_scripts
 
 PACKAGE = "quad_mpc_ros"
 HERE = Path(__file__).resolve().parent
 MANIFEST = ElementTree.parse(HERE / "package.xml").getroot()
 MAINTAINER = MANIFEST.find("maintainer")
 URLS = {url.get("type", "website"): url.text.strip() for url in MANIFEST.findall("url")}
+
+CLI = "quad-mpc"
+
+
+def _cli_on_path(script_dir: str) -> list:
+    """Copy the ``quad-mpc`` script from ``<prefix>/lib/quad_mpc_ros`` (where setup.cfg puts
+    the executables, for ``ros2 run``) to ``<prefix>/bin``, so that it is on PATH after
+    sourcing a colcon install (colcon adds ``<prefix>/bin`` to PATH when it exists). Only
+    for that ament layout: a pip install has its console scripts in bin already."""
+    scripts = Path(script_dir)
+    if scripts.name != PACKAGE or scripts.parent.name != "lib" or not (scripts / CLI).is_file():
+        return []
+    target = scripts.parent.parent / "bin" / CLI
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(scripts / CLI, target)
+    return [str(target)]
+
+
+class InstallScriptsWithCli(install_scripts):
+    """``setup.py install`` (colcon build) also puts ``quad-mpc`` into ``<prefix>/bin``."""
+
+    def run(self):
+        super().run()
+        # a staged install (bdist_wheel sets install's root) is not the final layout
+        staged = self.get_finalized_command("install").root
+        self._cli = [] if staged else _cli_on_path(self.install_dir)
+
+    def get_outputs(self):  # listed in install --record with the other installed files
+        return super().get_outputs() + getattr(self, "_cli", [])
+
+
+class DevelopWithCli(develop):
+    """``setup.py develop`` (colcon build --symlink-install), likewise."""
+
+    def run(self):
+        super().run()
+        _cli_on_path(self.script_dir)
+
 
 setup(
     name=PACKAGE,
@@ -27,6 +68,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
+    cmdclass={"install_scripts": InstallScriptsWithCli, "develop": DevelopWithCli},
     install_requires=["setuptools"],
     extras_require={"test": ["pytest", "pytest-timeout", "rosbags"]},
     zip_safe=True,

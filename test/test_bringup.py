@@ -20,9 +20,9 @@ from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.nodes import common
 from ros_node_helpers import Collector
 
-# rosbags, the independent reader these tests compare against, has no rosdep key: a ROS
-# install without the pip-only test dependencies skips those checks with this reason.
-NO_ROSBAGS = "rosbags (test dependency: requirements-pip-only.txt) is not installed"
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
 
 REPO = Path(__file__).resolve().parent.parent
 QUAD_MPC = [sys.executable, "-m", "quad_mpc_ros.cli"]

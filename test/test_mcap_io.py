@@ -17,9 +17,9 @@ from quad_mpc_ros.mcap_io.reader import LogReader, McapLogError, TruncatedLogErr
 from quad_mpc_ros.mcap_io.recover import recover
 from quad_mpc_ros.mcap_io.writer import McapLogWriter, WriterOptions
 
-# rosbags, the independent reader these tests compare against, has no rosdep key: a ROS
-# install without the pip-only test dependencies skips those checks with this reason.
-NO_ROSBAGS = "rosbags (test dependency: requirements-pip-only.txt) is not installed"
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
 
 TYPES = {
     "/odom": "nav_msgs/msg/Odometry",
