@@ -6,7 +6,7 @@ The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) an
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

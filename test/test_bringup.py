@@ -118,11 +118,11 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
                  "fig6_perturbations.png"):
         assert (out / name).stat().st_size > 0
     # the whole flight is in the log, readable by an independent reader (rosbags) ...
-    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     assert s["mcap"] is not None
     counts: dict[str, int] = {}
-    with AnyReader([out / "flight.mcap"]) as reader:
+    with highlevel.AnyReader([out / "flight.mcap"]) as reader:
         for conn, _t, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1

@@ -124,14 +124,12 @@ def test_split_type_name_rejects_malformed(bad):
 def test_full_definition_hash_matches_ros_build(type_name):
     """rosbags' RIHS01 of our concatenated text == the hash the ROS build generated."""
     typesys = pytest.importorskip("rosbags.typesys", reason=NO_ROSBAGS)
-    Stores, get_types_from_msg, get_typestore = (
-        typesys.Stores, typesys.get_types_from_msg, typesys.get_typestore)
 
     cache = defs.DefinitionCache()
     definition = cache.definition(type_name)
     assert definition.encoding == defs.ENCODING_MSG
-    store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(definition.text, type_name))
+    store = typesys.get_typestore(typesys.Stores.EMPTY)
+    store.register(typesys.get_types_from_msg(definition.text, type_name))
     expected = cache.type_hash(type_name)
     assert expected and expected.startswith("RIHS01_")
     assert store.hash_rihs01(type_name) == expected
@@ -214,7 +212,7 @@ def test_adapt_request_to_offers(offers, expected):
 
 # -- writer / reader ------------------------------------------------------------------------
 def test_round_trip_own_reader_rclpy_and_rosbags(tmp_path):
-    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     path = tmp_path / "log.mcap"
     written = write_sample_log(path, count=3)
@@ -236,7 +234,7 @@ def test_round_trip_own_reader_rclpy_and_rosbags(tmp_path):
     dyn = [reader.decode(m) for m in got if m.topic == "/mpc/status"]
     assert dyn[2].status[0].values[0].value == "1.0" and dyn[2].status[0].message == "iteration 2"
 
-    with AnyReader([path]) as ar:
+    with highlevel.AnyReader([path]) as ar:
         assert {c.topic: c.msgtype for c in ar.connections} == TYPES
         for c in ar.connections:
             assert ar.typestore.hash_rihs01(c.msgtype) == topics[c.topic].type_hash
@@ -326,7 +324,7 @@ def _truncation_points(size: int) -> list[int]:
 
 def test_truncated_anywhere_recovers_a_prefix(tmp_path):
     """Cut a complete log at many offsets: readers refuse it clearly, recovery keeps a prefix."""
-    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     full = tmp_path / "full.mcap"
     written = write_sample_log(full, count=6, options=WriterOptions(chunk_size=1500))
@@ -345,7 +343,7 @@ def test_truncated_anywhere_recovers_a_prefix(tmp_path):
         assert report.messages == len(got) >= previous
         previous = len(got)
         counts.append(previous)
-        with AnyReader([out]) as ar:
+        with highlevel.AnyReader([out]) as ar:
             assert sum(1 for _ in ar.messages()) == len(got)
     assert counts[0] == 0  # cut inside the first chunk
     assert counts[-1] == len(written)  # cut in the summary: every chunk is intact

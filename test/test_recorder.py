@@ -43,7 +43,7 @@ def readable_count(path: Path, topic: str) -> int:
 
 
 def test_round_trip_all_types_sigint(ros, tmp_path):
-    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     out = tmp_path / "run.mcap"
     rec = start_recorder(ros, out)
@@ -78,7 +78,7 @@ def test_round_trip_all_types_sigint(ros, tmp_path):
         assert any(m.publish_time < m.log_time for m in got)  # source time, not a copy
         assert [m.log_time for m in got] == sorted(m.log_time for m in got)
 
-    with AnyReader([out]) as ar:
+    with highlevel.AnyReader([out]) as ar:
         conns = {c.topic: c for c in ar.connections if c.topic in TYPES}
         assert {t: c.msgtype for t, c in conns.items()} == TYPES
         for topic, conn in conns.items():
@@ -143,7 +143,7 @@ def test_qos_matching_and_topic_selection_from_param_file(ros, tmp_path):
 
 
 def test_sigkill_keeps_every_closed_chunk(ros, tmp_path):
-    AnyReader = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS).AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
     from std_msgs.msg import String
 
     out = tmp_path / "killed.mcap"
@@ -168,7 +168,7 @@ def test_sigkill_keeps_every_closed_chunk(ros, tmp_path):
     values = [int(deserialize_ros(m).data) for m in LogReader(fixed).messages(["/seq"])]
     assert values == list(range(len(values))), "a prefix, in order, nothing duplicated"
     assert 200 <= len(values) <= 400
-    with AnyReader([fixed]) as ar:
+    with highlevel.AnyReader([fixed]) as ar:
         conn = next(c for c in ar.connections if c.topic == "/seq")
         assert [int(ar.deserialize(raw, conn.msgtype).data) for _c, _t, raw in ar.messages([conn])] == values
 
