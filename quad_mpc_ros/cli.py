@@ -13,7 +13,6 @@ import sys
 from typing import Sequence
 
 from . import commands
-from .version import package_version
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +20,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quad-mpc", description="Learned-weight dual-mode MPC guidance for a quadcopter."
     )
+    from .version import package_version
+
     parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
