@@ -41,17 +41,20 @@ def test_header_goes_after_the_shebang_and_is_idempotent(tmp_path):
     script.write_text("#!/bin/sh\necho hi\n")
     script.chmod(0o755)
     (tmp_path / "notes.txt").write_text("plain text\n")
+    mention = tmp_path / "b.py"  # names the line in its docstring: still gets the header
+    mention.write_text('"""Adds\n    # SPDX-License-Identifier: X\n"""\n')
     (tmp_path / ".venv" / "lib").mkdir(parents=True)
     (tmp_path / ".venv" / "lib" / "site.py").write_text("x = 1\n")
-    assert [p.name for p in tool.source_files(tmp_path)] == ["a.py", "run"]
+    assert [p.name for p in tool.source_files(tmp_path)] == ["a.py", "b.py", "run"]
     before = _run("--check", str(tmp_path))
-    assert before.returncode == 1 and before.stdout.split() == ["a.py", "run"]
+    assert before.returncode == 1 and before.stdout.split() == ["a.py", "b.py", "run"]
     assert script.read_text() == "#!/bin/sh\necho hi\n"  # --check changes nothing
     for _ in range(2):  # the second run changes nothing
         assert _run(str(tmp_path)).returncode == 0
         assert (tmp_path / "a.py").read_text() == (
             f"{tool.SPDX_LINE}\n{tool.COPYRIGHT_LINE}\n" '"""Doc."""\nx = 1\n')
         assert script.read_text() == f"#!/bin/sh\n{tool.SPDX_LINE}\n{tool.COPYRIGHT_LINE}\necho hi\n"
+    assert mention.read_text().startswith(f"{tool.SPDX_LINE}\n{tool.COPYRIGHT_LINE}\n")
     assert (tmp_path / "notes.txt").read_text() == "plain text\n"
     assert (tmp_path / ".venv" / "lib" / "site.py").read_text() == "x = 1\n"
     assert _run("--check", str(tmp_path)).returncode == 0

@@ -75,8 +75,10 @@ def source_files(root: Path = REPO) -> list[Path]:
 
 
 def has_spdx(text: str) -> bool:
-    """True when one of the first HEAD_LINES lines is an SPDX licence line."""
-    return any("SPDX-License-Identifier:" in line for line in text.splitlines()[:HEAD_LINES])
+    """True when one of the first HEAD_LINES lines is an SPDX licence comment line (a line
+    that merely mentions it, e.g. in a docstring, does not count)."""
+    return any(line.startswith("# SPDX-License-Identifier:")
+               for line in text.splitlines()[:HEAD_LINES])
 
 
 def with_header(text: str) -> str:
