@@ -12,7 +12,7 @@ NOBLE_STAMP := $(NOBLE_VENV)/.installed-stamp
 COLCON_WS ?= build/colcon-ws
 COLCON_VENV ?= $(COLCON_WS)/venv
 
-.PHONY: setup test test-slow test-noble test-colcon demo bench clean
+.PHONY: setup test test-slow test-noble test-colcon spdx demo bench clean
 
 setup: $(STAMP)
 
@@ -51,6 +51,10 @@ test-noble: $(NOBLE_STAMP)
 # plain and --symlink-install builds, colcon test, colcon test-result.
 test-colcon:
 	sh tools/colcon_check.sh $(COLCON_WS) $(PYTHON)
+
+# SPDX licence + copyright line into every source file that lacks it (idempotent)
+spdx:
+	$(PYTHON) tools/add_spdx_headers.py
 
 # The paper scenario through plant_node + mpc_node + recorder_node in lockstep, then the
 # paper's figures again from the MCAP log alone.
