@@ -175,8 +175,10 @@ def test_circle_preview_beats_the_current_setpoint_held():
 
 
 def test_paper_mode_is_unchanged(learned):
-    # the paper's figure (README): paper-learned weights, 150 steps, no offset-free
-    assert repr(learned.cost) == "1764.9248441797465"
+    # the paper's figure (README): paper-learned weights, 150 steps, no offset-free. Equal to
+    # the last digits but one: numpy/scipy/BLAS builds round differently in the 16th digit
+    # (Ubuntu Noble's numpy 1.26.4 / scipy 1.11.4 give ...7463), a changed law moves it far more.
+    assert learned.cost == pytest.approx(1764.9248441797465, rel=1e-14, abs=0)
     assert not learned.disturbances.any()
 
 
