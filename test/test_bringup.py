@@ -23,6 +23,10 @@ from quad_mpc_ros.core.weights import PAPER_LEARNED
 from quad_mpc_ros.resources import config_path
 from quad_mpc_ros.nodes import common
 
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
+
 REPO = Path(__file__).resolve().parent.parent
 QUAD_MPC = [sys.executable, "-m", "quad_mpc_ros.cli"]
 
@@ -127,11 +131,11 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
                  "fig6_perturbations.png"):
         assert (out / name).stat().st_size > 0
     # the whole flight is in the log, readable by an independent reader (rosbags) ...
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     assert s["mcap"] is not None
     counts: dict[str, int] = {}
-    with AnyReader([out / "flight.mcap"]) as reader:
+    with highlevel.AnyReader([out / "flight.mcap"]) as reader:
         for conn, _t, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
