@@ -13,6 +13,7 @@ import sys
 from typing import Sequence
 
 from . import commands
+from .core.errors import QuadMpcError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,7 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, OSError) as exc:
+    except (ValueError, FileNotFoundError, OSError, QuadMpcError) as exc:
         print(f"quad-mpc {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -232,7 +232,7 @@ def test_non_finite_cost_stops_with_a_clear_error_and_a_consistent_checkpoint(tm
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"max_iterations": -1}, {"workers": 0}, {"seed": -1}, {"max_iterations": 1.5}]
+    "kwargs", [{"max_iterations": -1}, {"workers": 0}, {"batch": 0}, {"seed": -1}, {"max_iterations": 1.5}]
 )
 def test_bad_arguments_are_rejected(tmp_path, kwargs):
     with pytest.raises(ValueError):
@@ -241,12 +241,12 @@ def test_bad_arguments_are_rejected(tmp_path, kwargs):
 
 # ---- parallel --------------------------------------------------------------------------------
 def test_parallel_workers_are_deterministic_and_resumable(tmp_path):
-    kw = dict(seed=7, max_iterations=60, workers=2)
+    kw = dict(seed=7, max_iterations=60, batch=2)
     run_tuning(tmp_path / "a", SyntheticEvaluator(), **kw)
     run_tuning(tmp_path / "b", SyntheticEvaluator(), **{**kw, "max_iterations": 24})
     run_tuning(tmp_path / "b", SyntheticEvaluator(), **kw, resume=True)
     assert comparable(tmp_path / "a") == comparable(tmp_path / "b")
-    assert json.loads((tmp_path / "a" / SUMMARY_FILE).read_text())["workers"] == 2
+    assert json.loads((tmp_path / "a" / SUMMARY_FILE).read_text())["batch"] == 2
 
 
 # ---- the tune command ------------------------------------------------------------------------

@@ -24,6 +24,8 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     """Add the ``robustness`` subcommand."""
+    from ._executor import add_executor_option
+
     p = subparsers.add_parser(
         "robustness", help="evaluate weight sets over a scenario suite (table + box plots)",
         description="Fly every scenario of a suite with each weight set and compare.",
@@ -40,6 +42,7 @@ def register(subparsers) -> None:
                    help="count a limit violation only beyond this excess, rad or rad/s (0.01)")
     p.add_argument("--limit", type=int, default=None, help="use only the first N scenarios")
     p.add_argument("--no-plots", action="store_true", help="do not write robustness.png")
+    add_executor_option(p)
     p.set_defaults(func=run)
 
 
@@ -76,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.scenarios import load_suite
     from ..core.tuning import atomic_write_text
     from ..core.weights import WeightSet, resolve_weights
+    from ._executor import open_from_args
 
     if args.radius <= 0:
         raise ValueError(f"--radius must be > 0, got {args.radius}")
@@ -96,8 +100,11 @@ def run(args: argparse.Namespace) -> int:
     ]
     if not args.violation_tol >= 0:
         raise ValueError(f"--violation-tol must be >= 0, got {args.violation_tol}")
-    per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius, hold_time=args.hold_time,
-                                     violation_tol=args.violation_tol) for ws in sets}
+    with open_from_args(args) as executor:
+        per = {ws.name: evaluate_weights(ws, scenarios, radius=args.radius,
+                                         hold_time=args.hold_time,
+                                         violation_tol=args.violation_tol, executor=executor)
+               for ws in sets}
     summaries = [summarise_metrics(rows) for rows in per.values()]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ Example::
 
     quad-mpc tune --out runs/tune --seed 0            # paper settings, until converged
     quad-mpc tune --out runs/tune --resume            # continue after an interruption
+    quad-mpc tune --out runs/t8 --scenarios train --executor process:2   # 8 scenarios, 2 cores
 
 Writes history.csv, probabilities.csv, checkpoint.json, learned_weights.yaml, summary.json and
 the plots fig2_probabilities.png and cost_per_iteration.png in ``--out`` (see
@@ -13,6 +14,7 @@ checkpoint; options given must agree with it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -22,7 +24,7 @@ from typing import Any, TextIO
 _DEFAULTS: dict[str, Any] = {
     "seed": 0,
     "steps": 150,
-    "workers": 1,
+    "batch": 1,
     "reinforcement": "paper",
     "learning_rate": 0.01,
     "reward_bound": 20.0,
@@ -33,6 +35,8 @@ _DEFAULTS: dict[str, Any] = {
 
 def register(subparsers) -> None:
     """Add the ``tune`` subcommand."""
+    from ._executor import add_executor_option
+
     p = subparsers.add_parser(
         "tune",
         help="learn the MPC weights with FALA (offline, no ROS)",
@@ -55,10 +59,16 @@ def register(subparsers) -> None:
         help="start afresh even if DIR already holds a run",
     )
     p.add_argument(
-        "--workers", type=int, default=None,
-        help="evaluate K sampled weight sets per batch in K processes (default 1 = the paper's "
-        "sequential algorithm; K > 1 draws K sets from the same distribution before updating)",
+        "--batch", type=int, default=None, metavar="K",
+        help="weight sets drawn per FALA update (default 1 = the paper's sequential algorithm; "
+        "K > 1 draws K sets from the same distribution before updating). Part of the "
+        "algorithm: saved in the checkpoint",
     )
+    p.add_argument(
+        "--workers", type=int, default=None, dest="workers_alias", metavar="K",
+        help="deprecated alias of --batch",
+    )
+    add_executor_option(p)
     p.add_argument(
         "--reinforcement", choices=("paper", "spec"), default=None,
         help="eq. 15 variant: 'paper' (J_mean-J)/(J-J_min) (default) or 'spec' "
@@ -135,6 +145,13 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
     from ..core.tuning import load_checkpoint
 
     given = {k: getattr(args, k) for k in _DEFAULTS}
+    alias = getattr(args, "workers_alias", None)
+    if alias is not None:
+        if given["batch"] is not None and given["batch"] != alias:
+            raise ValueError("--workers is a deprecated alias of --batch: give --batch only")
+        print("quad-mpc tune: warning: --workers is deprecated, use --batch (and --executor "
+              "for where the work runs)", file=sys.stderr)
+        given["batch"] = alias
     from_ckpt: dict[str, Any] = {}
     ckpt = load_checkpoint(args.out) if args.resume else None
     if ckpt is not None:
@@ -142,7 +159,7 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
         meta = s.get("metadata", {})
         from_ckpt = {
             "seed": s["seed"],
-            "workers": s["workers"],
+            "batch": s["batch"],
             "reinforcement": s["fala"]["reinforcement"],
             "learning_rate": s["fala"]["learning_rate"],
             "reward_bound": s["fala"]["reward_bound"],
@@ -161,6 +178,15 @@ def _resolve(args: argparse.Namespace) -> dict[str, Any]:
     return resolved
 
 
+@contextlib.contextmanager
+def _closing(progress: ProgressLine | None):
+    try:
+        yield
+    finally:
+        if progress is not None:
+            progress.close()
+
+
 def run(args: argparse.Namespace) -> int:
     """Run or resume the tuning; prints the summary as JSON on stdout."""
     from ..core.fala import FalaConfig
@@ -170,6 +196,8 @@ def run(args: argparse.Namespace) -> int:
         SyntheticEvaluator,
         run_tuning,
     )
+
+    from ._executor import open_from_args
 
     s = _resolve(args)
     if s["steps"] < 1:
@@ -197,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
         evaluate = EpisodeEvaluator(steps=s["steps"])
         metadata = {"evaluator": "episode", "steps": s["steps"]}
     progress = None if args.quiet else ProgressLine()
-    try:
+    with open_from_args(args) as executor, _closing(progress):
         summary = run_tuning(
             args.out,
             evaluate,
@@ -206,14 +234,12 @@ def run(args: argparse.Namespace) -> int:
             config=config,
             resume=args.resume,
             overwrite=args.overwrite,
-            workers=s["workers"],
+            batch=s["batch"],
+            executor=executor,
             cache=not args.no_cache,
             metadata=metadata,
             on_iteration=progress,
         )
-    finally:
-        if progress is not None:
-            progress.close()
     if not args.no_plots:
         from ..plots_tuning import plot_cost, plot_fig2
 

@@ -4,6 +4,7 @@ Example::
 
     quad-mpc tuners --budget 200 --seeds 3 --out runs/tuners
     quad-mpc tuners --budget 100 --seeds 2 --scenarios train-small --out runs/tuners-train
+    quad-mpc tuners --budget 200 --seeds 3 --scenarios train --executor process:2 --out runs/t
 
 Each tuner (:mod:`quad_mpc_ros.core.tuners`) gets the same evaluator, budget B (evaluations of a
 weight set) and seeds 0..S-1. Default evaluator: the paper's single scenario (eq. 14 cost);
@@ -21,6 +22,8 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     """Add the ``tuners`` subcommand."""
+    from ._executor import add_executor_option
+
     p = subparsers.add_parser(
         "tuners", help="compare FALA, random search, CMA-ES (and TPE) at equal budgets",
         description="Run each tuner with the same evaluation budget and seeds; table + plot.",
@@ -35,8 +38,12 @@ def register(subparsers) -> None:
                    help="tuners to run (default: all available of fala fala-spec random cmaes tpe)")
     p.add_argument("--steps", type=int, default=150,
                    help="episode length Nt for the paper scenario (default 150)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="run (tuner, seed) jobs in K processes (default 1)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="deprecated: same as --executor process:K")
+    p.add_argument("--tpe-batch", type=int, default=1, metavar="K",
+                   help="TPE trials asked per batch (default 1 = sequential TPE; K > 1 is "
+                   "another algorithm, recorded in tuners.json)")
+    add_executor_option(p)
     p.add_argument("--no-plots", action="store_true", help="do not write tuners.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
@@ -49,12 +56,6 @@ def make_evaluator(scenarios: str | None, steps: int):
     if scenarios is None:
         return ScenarioBatchEvaluator([paper_scenario(steps)])
     return ScenarioBatchEvaluator(load_suite(scenarios))
-
-
-def _job(name: str, scenarios: str | None, steps: int, budget: int, seed: int):
-    from ..core.tuners import run_tuner
-
-    return run_tuner(name, make_evaluator(scenarios, steps), budget, seed)
 
 
 def _result_dict(r) -> dict:
@@ -90,17 +91,25 @@ def plot_traces(results, path: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the comparison; prints the markdown table."""
     import sys
-    from concurrent.futures import ProcessPoolExecutor
 
-    from ..core.tuners import TUNERS, available_tuners, markdown_table, summarise
+    from ..core.tuners import TUNERS, available_tuners, markdown_table, run_tuner, summarise
+    from ._executor import open_from_args
     from ..core.tuning import atomic_write_text
 
     if args.budget < 1:
         raise ValueError(f"--budget must be >= 1, got {args.budget}")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
-    if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None:
+        if args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.executor != "serial":
+            raise ValueError("--workers is deprecated: give --executor only")
+        print("quad-mpc tuners: warning: --workers K is deprecated, use --executor process:K",
+              file=sys.stderr)
+        args.executor = "serial" if args.workers == 1 else f"process:{args.workers}"
+    if args.tpe_batch < 1:
+        raise ValueError(f"--tpe-batch must be >= 1, got {args.tpe_batch}")
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     avail = available_tuners()
@@ -110,22 +119,18 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--tuners: unknown tuner {n!r}; known: {sorted(TUNERS)}")
         if n not in avail:
             raise ValueError(f"--tuners: {n!r} needs a package that is not installed")
-    make_evaluator(args.scenarios, args.steps)  # fail early on a bad suite name
+    evaluate = make_evaluator(args.scenarios, args.steps)  # fails early on a bad suite name
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(n, args.scenarios, args.steps, args.budget, s) for n in names
-            for s in range(args.seeds)]
     results = []
-    if args.workers == 1:
-        for job in jobs:
-            results.append(_job(*job))
-            if not args.quiet:
-                r = results[-1]
-                print(f"tuners: {r.name} seed {r.seed}: best {r.best_cost:.4g} "
-                      f"({r.wall_time_s:.0f} s)", file=sys.stderr, flush=True)
-    else:
-        with ProcessPoolExecutor(args.workers) as ex:
-            results = list(ex.map(_job, *zip(*jobs)))
+    with open_from_args(args) as executor:
+        for name in names:  # one job at a time; each job's evaluations fan out on the executor
+            for seed in range(args.seeds):
+                r = run_tuner(name, evaluate, args.budget, seed, executor, args.tpe_batch)
+                results.append(r)
+                if not args.quiet:
+                    print(f"tuners: {r.name} seed {r.seed}: best {r.best_cost:.4g} "
+                          f"({r.wall_time_s:.0f} s)", file=sys.stderr, flush=True)
     rows = summarise(results)
     table = markdown_table(rows)
     setting = ("paper scenario" if args.scenarios is None else f"suite {args.scenarios!r}")
@@ -134,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "tuners.md", header + table)
     doc = {"budget": args.budget, "seeds": args.seeds, "scenarios": args.scenarios,
            "steps": args.steps if args.scenarios is None else None, "tuners": names,
+           "tpe_batch": args.tpe_batch,
            "table": rows, "runs": [_result_dict(r) for r in results]}
     atomic_write_text(out / "tuners.json", json.dumps(doc, indent=1) + "\n")
     lines = ["tuner,seed,evaluation,cost,best_so_far"]

@@ -103,13 +103,42 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
     )
 
 
+@dataclass(frozen=True)
+class MetricsTask:
+    """One (weight set, scenario) episode with its metric settings: a picklable task."""
+
+    weights: WeightSet
+    scenario: Scenario
+    params: QuadParams
+    radius: float
+    hold_time: float
+    violation_tol: float
+
+
+def metrics_task(task: MetricsTask) -> EpisodeMetrics:
+    """Fly one :class:`MetricsTask` (fresh nominal MPC) and return its metrics."""
+    ws, sc = task.weights, task.scenario
+    result = run_scenario(ws.q, ws.r, sc, params=task.params)
+    return episode_metrics(result, task.params, ws.name, sc.name, task.radius, task.hold_time,
+                           task.violation_tol)
+
+
 def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
                      params: QuadParams = QuadParams(), radius: float = SUCCESS_RADIUS,
                      hold_time: float = HOLD_TIME,
-                     violation_tol: float = VIOLATION_TOL) -> list[EpisodeMetrics]:
-    """Fly every scenario with ``ws`` (one reused nominal MPC); one metrics row per scenario."""
+                     violation_tol: float = VIOLATION_TOL, executor=None) -> list[EpisodeMetrics]:
+    """Fly every scenario with ``ws``; one metrics row per scenario, in order.
+
+    executor: where the episodes run (None: here, one reused nominal MPC); the rows are the
+    same on every executor.
+    """
     if not scenarios:
         raise ValueError("scenarios must not be empty")
+    if executor is not None:
+        from .executors import run_tasks
+
+        tasks = [MetricsTask(ws, sc, params, radius, hold_time, violation_tol) for sc in scenarios]
+        return run_tasks(executor, metrics_task, tasks)
     mpc = MPC(params, ws.q, ws.r)
     return [
         episode_metrics(run_scenario(ws.q, ws.r, sc, mpc=mpc, params=params), params,

@@ -490,26 +490,59 @@ def scenario_batch_cost(
     return float(np.mean(costs))
 
 
-class ScenarioBatchEvaluator:
-    """``evaluate(q, r) -> scenario_batch_cost(q, r, scenarios)`` reusing one nominal MPC.
+@dataclass(frozen=True)
+class ScenarioTask:
+    """One (weight set, scenario) episode as a small picklable task: q (12,), r (4,), the
+    scenario and the nominal model. Computed by :func:`scenario_task_cost` (on any executor)."""
 
-    Picklable (the MPC is rebuilt lazily in each process), so it works with tuning workers.
+    q: tuple[float, ...]
+    r: tuple[float, ...]
+    scenario: Scenario
+    params: QuadParams = field(default_factory=QuadParams)
+
+
+def scenario_task_cost(task: ScenarioTask) -> float:
+    """Eq. 14 cost of one :class:`ScenarioTask` (a fresh MPC: the same numbers in any process)."""
+    q, r = np.array(task.q, dtype=float), np.array(task.r, dtype=float)
+    return float(run_scenario(q, r, task.scenario, params=task.params).cost)
+
+
+class ScenarioBatchEvaluator:
+    """``evaluate(q, r) -> scenario_batch_cost(q, r, scenarios)``, one task per scenario.
+
+    executor: where ``__call__`` flies the scenarios (None: in this process, one after
+    another); :func:`~quad_mpc_ros.core.executors.evaluate_many` flies the scenarios of several
+    weight sets at once. Picklable (the executor is not pickled). Every episode starts from a
+    fresh MPC (:func:`scenario_task_cost`), so the cost is the same on every executor.
     """
 
-    def __init__(self, scenarios: Sequence[Scenario], params: QuadParams = QuadParams()) -> None:
+    task_function = staticmethod(scenario_task_cost)
+
+    def __init__(self, scenarios: Sequence[Scenario], params: QuadParams = QuadParams(),
+                 executor: Any = None) -> None:
         self.scenarios = tuple(scenarios)
         if not self.scenarios:
             raise ValueError("scenarios must not be empty")
         self.params = params
-        self._mpc: MPC | None = None
+        self.executor = executor
+
+    def tasks(self, q: np.ndarray, r: np.ndarray) -> list[ScenarioTask]:
+        """The weight set's episodes, one :class:`ScenarioTask` per scenario, in suite order."""
+        qt = tuple(float(v) for v in np.asarray(q, dtype=float).ravel())
+        rt = tuple(float(v) for v in np.asarray(r, dtype=float).ravel())
+        return [ScenarioTask(qt, rt, s, self.params) for s in self.scenarios]
+
+    def combine(self, values: Sequence[float]) -> float:
+        """Batch cost: the mean episode cost (as :func:`scenario_batch_cost`)."""
+        return float(np.mean(values))
 
     def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
-        if self._mpc is None:
-            self._mpc = MPC(self.params, q, r)
-        return scenario_batch_cost(q, r, self.scenarios, mpc=self._mpc, params=self.params)
+        from .executors import evaluate_many
+
+        return evaluate_many(self, [(q, r)], self.executor)[0]
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"scenarios": self.scenarios, "params": self.params, "_mpc": None}
+        return {"scenarios": self.scenarios, "params": self.params, "executor": None}
 
 
 def paper_scenario(steps: int = PAPER_STEPS) -> Scenario:

@@ -17,7 +17,13 @@ The result holds every cost in call order and the best-cost-so-far trace.
   start 4.5 (the middle), sigma0 = 2.25 (a quarter of the range); weights 2^x, continuous.
   The last generation may be partial: only the remaining budget is evaluated.
 - ``tpe``: optuna's TPE sampler over integer log2-weights in 0..9 (the same grid), if optuna is
-  installed (:func:`available_tuners`).
+  installed (:func:`available_tuners`); ask/tell in batches of ``tpe_batch`` trials (1 = the
+  sequential TPE; a larger batch is another algorithm and is recorded with the result).
+
+Placement: every tuner takes ``executor`` (:mod:`quad_mpc_ros.core.executors`). FALA evaluates
+one weight set at a time, random search all B at once, CMA-ES one population per generation,
+TPE one ask batch; a scenario batch's episodes run in parallel within each. For a given seed the
+results do not depend on the executor or its worker count.
 """
 from __future__ import annotations
 
@@ -25,7 +31,8 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from concurrent.futures import Executor
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -69,10 +76,14 @@ class TunerResult:
 
 
 class _Counter:
-    """Wraps ``evaluate``: checks the cost, records it, refuses calls beyond the budget."""
+    """Wraps ``evaluate``: checks the costs, records them, refuses calls beyond the budget.
 
-    def __init__(self, evaluate: Evaluator, budget: int) -> None:
-        self.evaluate, self.budget = evaluate, budget
+    executor: where the evaluations run (None: here); :meth:`many` evaluates several weight sets
+    together (all their tasks at once). Costs are recorded in call order either way.
+    """
+
+    def __init__(self, evaluate: Evaluator, budget: int, executor: Executor | None = None) -> None:
+        self.evaluate, self.budget, self.executor = evaluate, budget, executor
         self.costs: list[float] = []
         self.best: tuple[float, np.ndarray, np.ndarray] | None = None
 
@@ -81,16 +92,23 @@ class _Counter:
         return self.budget - len(self.costs)
 
     def __call__(self, q: np.ndarray, r: np.ndarray) -> float:
-        if self.left <= 0:
+        return self.many([(q, r)])[0]
+
+    def many(self, weights: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        """Costs of the weight sets, in order (they count against the budget in that order)."""
+        from .executors import evaluate_many
+
+        if len(weights) > self.left:
             raise RuntimeError("tuner exceeded its evaluation budget")
-        q, r = np.asarray(q, dtype=float), np.asarray(r, dtype=float)
-        c = float(self.evaluate(q, r))
-        if not math.isfinite(c):
-            raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
-        self.costs.append(c)
-        if self.best is None or c < self.best[0]:
-            self.best = (c, q.copy(), r.copy())
-        return c
+        weights = [(np.asarray(q, dtype=float), np.asarray(r, dtype=float)) for q, r in weights]
+        costs = [float(c) for c in evaluate_many(self.evaluate, weights, self.executor)]
+        for (q, r), c in zip(weights, costs):
+            if not math.isfinite(c):
+                raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
+            self.costs.append(c)
+            if self.best is None or c < self.best[0]:
+                self.best = (c, q.copy(), r.copy())
+        return costs
 
 
 def _check(budget: int, seed: int) -> tuple[int, int]:
@@ -105,9 +123,9 @@ def _split(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _run(name: str, body: Callable[[_Counter, int], dict | None], evaluate: Evaluator,
-         budget: int, seed: int) -> TunerResult:
+         budget: int, seed: int, executor: Executor | None = None) -> TunerResult:
     budget, seed = _check(budget, seed)
-    counter = _Counter(evaluate, budget)
+    counter = _Counter(evaluate, budget, executor)
     t0 = time.perf_counter()
     extra = body(counter, seed) or {}
     wall = time.perf_counter() - t0
@@ -118,8 +136,9 @@ def _run(name: str, body: Callable[[_Counter, int], dict | None], evaluate: Eval
 
 
 def fala_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
-               config: FalaConfig = FalaConfig()) -> TunerResult:
-    """FALA with ``config`` (paper settings by default): B sample/update iterations."""
+               config: FalaConfig = FalaConfig(), executor: Executor | None = None) -> TunerResult:
+    """FALA with ``config`` (paper settings by default): B sample/update iterations, one at a
+    time (each evaluation's scenarios run in parallel on ``executor``)."""
     def body(ev: _Counter, s: int) -> dict:
         fala = FALA(config, seed=s)
         while ev.left > 0 and not fala.converged:
@@ -132,22 +151,24 @@ def fala_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
         return {"converged": fala.converged, "min_max_probability": fala.min_max_probability,
                 "most_probable_q": lq.tolist(), "most_probable_r": lr.tolist()}
 
-    return _run("fala", body, evaluate, budget, seed)
+    return _run("fala", body, evaluate, budget, seed, executor)
 
 
-def random_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
-    """Random search: each of the 16 weights uniform on the grid 2^0 .. 2^9."""
+def random_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
+                 executor: Executor | None = None) -> TunerResult:
+    """Random search: each of the 16 weights uniform on the grid 2^0 .. 2^9. The B weight sets
+    are drawn first (the same draws as one at a time) and evaluated together."""
     def body(ev: _Counter, s: int) -> None:
         rng = np.random.default_rng(s)
-        while ev.left > 0:
-            ev(*_split(2.0 ** rng.choice(GRID_EXPONENTS, size=N_W)))
+        ev.many([_split(2.0 ** rng.choice(GRID_EXPONENTS, size=N_W)) for _ in range(ev.left)])
 
-    return _run("random", body, evaluate, budget, seed)
+    return _run("random", body, evaluate, budget, seed, executor)
 
 
 def cmaes_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
-                sigma0: float = 2.25) -> TunerResult:
-    """CMA-ES on the 16 log2-weights in [0, 9] (module docstring); weights 2^x."""
+                sigma0: float = 2.25, executor: Executor | None = None) -> TunerResult:
+    """CMA-ES on the 16 log2-weights in [0, 9] (module docstring); weights 2^x. Each
+    generation's population is evaluated together."""
     import cma
 
     def body(ev: _Counter, s: int) -> dict:
@@ -160,42 +181,53 @@ def cmaes_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
             generations = 0
             while ev.left > 0:
                 xs = es.ask()
+                ws = [_split(2.0 ** np.clip(x, *LOG2_BOUNDS)) for x in xs]
                 if len(xs) > ev.left:  # partial last generation: evaluate what the budget allows
-                    for x in xs[: ev.left]:
-                        ev(*_split(2.0 ** np.clip(x, *LOG2_BOUNDS)))
+                    ev.many(ws[: ev.left])
                     break
-                es.tell(xs, [ev(*_split(2.0 ** np.clip(x, *LOG2_BOUNDS))) for x in xs])
+                es.tell(xs, ev.many(ws))
                 generations += 1
         finally:
             np.random.set_state(state)
         return {"generations": generations, "popsize": es.popsize}
 
-    return _run("cmaes", body, evaluate, budget, seed)
+    return _run("cmaes", body, evaluate, budget, seed, executor)
 
 
-def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
-    """optuna TPE over integer log2-weights 0..9 per weight (the FALA grid)."""
+def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0, executor: Executor | None = None,
+              batch: int = 1) -> TunerResult:
+    """optuna TPE over integer log2-weights 0..9 per weight (the FALA grid).
+
+    batch: trials asked before their results are told (ask/tell). batch = 1 is the sequential
+    TPE (the same trials as ``study.optimize``); batch > 1 changes the algorithm (each ask of a
+    batch sees only the trials told before it), so it is part of the result's settings
+    (``extra["batch"]``), independent of the executor and its worker count.
+    """
     import optuna
 
     from .fala import AUTOMATON_NAMES
 
+    if isinstance(batch, bool) or int(batch) != batch or batch < 1:
+        raise ValueError(f"batch must be a positive integer, got {batch!r}")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
 
-    def body(ev: _Counter, s: int) -> None:
+    def body(ev: _Counter, s: int) -> dict:
         study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=s))
+        while ev.left > 0:
+            trials = [study.ask() for _ in range(min(int(batch), ev.left))]
+            ks = [np.array([t.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
+                  for t in trials]
+            for t, c in zip(trials, ev.many([_split(2.0 ** k) for k in ks])):
+                study.tell(t, c)
+        return {"batch": int(batch)}
 
-        def objective(trial) -> float:
-            k = np.array([trial.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
-            return ev(*_split(2.0 ** k))
-
-        study.optimize(objective, n_trials=ev.left)
-
-    return _run("tpe", body, evaluate, budget, seed)
+    return _run("tpe", body, evaluate, budget, seed, executor)
 
 
-def fala_spec_tuner(evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
+def fala_spec_tuner(evaluate: Evaluator, budget: int, seed: int = 0,
+                    executor: Executor | None = None) -> TunerResult:
     """FALA with SPEC 8's eq. 15 reading (``reinforcement="spec"``), otherwise paper settings."""
-    res = fala_tuner(evaluate, budget, seed, FalaConfig(reinforcement="spec"))
+    res = fala_tuner(evaluate, budget, seed, FalaConfig(reinforcement="spec"), executor)
     return dataclasses.replace(res, name="fala-spec")
 
 
@@ -222,11 +254,16 @@ def available_tuners() -> list[str]:
     return names
 
 
-def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0) -> TunerResult:
-    """Run the tuner called ``name`` (one of :data:`TUNERS`)."""
+def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0,
+              executor: Executor | None = None, tpe_batch: int = 1) -> TunerResult:
+    """Run the tuner called ``name`` (one of :data:`TUNERS`) with its evaluations on
+    ``executor`` (None: here; the results do not depend on it). tpe_batch: TPE's ask batch
+    (part of TPE's algorithm, see :func:`tpe_tuner`)."""
     if name not in TUNERS:
         raise ValueError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
-    return TUNERS[name](evaluate, budget, seed)
+    if name == "tpe":
+        return tpe_tuner(evaluate, budget, seed, executor, tpe_batch)
+    return TUNERS[name](evaluate, budget, seed, executor=executor)
 
 
 def checkpoints(budget: int) -> tuple[int, int, int]:

@@ -10,9 +10,10 @@ tuner node can pass its own evaluator. Files written in the output directory:
   j_min, j_mean, best_cost. Appended, flushed and fsynced row by row.
 - ``probabilities.csv``: iteration and every automaton's action probabilities *after* the
   iteration's update (columns ``p_<automaton>_<action index>``), for Fig. 2. Same policy.
-- ``checkpoint.json``: the complete loop state (FALA state with its random generator, settings,
-  accumulated wall time), replaced atomically (temp file, fsync, ``os.replace``) after every
-  iteration, or after every batch with ``workers > 1``.
+- ``checkpoint.json``: the complete loop state (FALA state with its random generator, settings
+  ``seed``, ``batch``, ``fala``, ``metadata``, accumulated wall time), replaced atomically (temp
+  file, fsync, ``os.replace``) after every batch of ``batch`` iterations (version 2; version 1
+  files, which named the batch ``workers``, still load). The executor is not saved.
 - ``learned_weights.yaml``: the learned weights, each automaton's most probable action, as a ROS
   parameter file for ``mpc_guidance`` (:func:`~quad_mpc_ros.core.weights.save_weights`).
 - ``summary.json``: ``iterations``, ``converged``, ``best_cost``, ``learned_cost`` (cost of the
@@ -25,10 +26,16 @@ partial) rows; ``resume=True`` truncates the CSVs to the checkpoint's n rows and
 the checkpointed state, so the files and the result equal those of an uninterrupted run with the
 same seed (wall time aside), provided the evaluator is deterministic.
 
-Parallel evaluation (``workers = K > 1``) changes the algorithm: K weight sets are drawn from the
-*same* distribution, evaluated in K processes, then the K updates are applied one after another
-in draw order (stopping at convergence). The sampling distribution thus lags up to K - 1 updates
-behind the paper's sequential algorithm. ``workers = 1`` (default) is the paper's algorithm.
+Batches (``batch = K > 1``) change the algorithm: K weight sets are drawn from the *same*
+distribution, evaluated together, then the K updates are applied one after another in draw order
+(stopping at convergence). The sampling distribution thus lags up to K - 1 updates behind the
+paper's sequential algorithm. ``batch = 1`` (default) is the paper's algorithm.
+
+Placement (``executor``, :mod:`quad_mpc_ros.core.executors`) is separate from the algorithm:
+the batch's evaluations (and, for a :class:`~quad_mpc_ros.core.executors.TaskEvaluator` such as
+the scenario batch, every scenario of every weight set) run as independent tasks on the
+executor, and results are applied in draw order, so every executor gives bit-identical files.
+A stop callback (``should_stop``) ends the loop between batches with complete files.
 
 Cost cache (default on): the evaluator is assumed deterministic, so a weight set sampled again is
 not re-flown; its cost is taken from an in-memory cache. Results are identical either way.
@@ -40,7 +47,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -57,7 +64,7 @@ PROBABILITIES_FILE = "probabilities.csv"
 CHECKPOINT_FILE = "checkpoint.json"
 LEARNED_FILE = "learned_weights.yaml"
 SUMMARY_FILE = "summary.json"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: settings 'batch' (was 'workers' in 1; version 1 still loads)
 DEFAULT_MAX_ITERATIONS = 20000
 
 Evaluator = Callable[[np.ndarray, np.ndarray], float]
@@ -142,8 +149,12 @@ def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
             ckpt = json.load(fh)
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("version") != CHECKPOINT_VERSION:
+    if not isinstance(ckpt, dict) or ckpt.get("version") not in (1, CHECKPOINT_VERSION):
         raise ValueError(f"{path}: not a version-{CHECKPOINT_VERSION} tuning checkpoint")
+    if ckpt["version"] == 1:  # version 1 named the batch size "workers"
+        settings = dict(ckpt.get("settings") or {})
+        settings["batch"] = settings.pop("workers", 1)
+        ckpt = {**ckpt, "version": CHECKPOINT_VERSION, "settings": settings}
     return ckpt
 
 
@@ -208,13 +219,151 @@ class IterationInfo:
     wall_time_s: float
 
 
-def _settings(seed: int, workers: int, config: FalaConfig, metadata: Mapping[str, Any]) -> dict:
+def _count_arg(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or int(value) != value or value < low:
+        kind = "non-negative" if low == 0 else "positive"
+        raise ValueError(f"{name} must be a {kind} integer, got {value!r}")
+    return int(value)
+
+
+def _settings(seed: int, batch: int, config: FalaConfig, metadata: Mapping[str, Any]) -> dict:
+    """What a checkpoint must match to be resumed: the algorithm's settings (not placement)."""
     return {
         "seed": int(seed),
-        "workers": int(workers),
+        "batch": int(batch),
         "fala": config.to_dict(),
         "metadata": json.loads(json.dumps(dict(metadata))),
     }
+
+
+def _restore(out: Path, settings: dict, resume: bool, overwrite: bool) -> dict | None:
+    """The checkpoint to continue (None: fresh start); ValueError if it conflicts."""
+    ckpt = load_checkpoint(out) if resume or not overwrite else None
+    if ckpt is not None and not resume:
+        raise ValueError(
+            f"out {out} already holds a tuning run; pass resume to continue it or overwrite"
+        )
+    if ckpt is not None:
+        for key in ("seed", "batch", "fala", "metadata"):
+            if ckpt["settings"].get(key) != settings[key]:
+                raise ValueError(
+                    f"{key} {settings[key]!r} differs from the checkpoint's "
+                    f"{ckpt['settings'].get(key)!r} (resume with the same settings)"
+                )
+    return ckpt
+
+
+class _TuningRun:
+    """The state of one :func:`run_tuning` call: automata, files, cost cache, placement."""
+
+    def __init__(self, out: Path, evaluate: Evaluator, settings: dict, ckpt: dict | None,
+                 max_iterations: int, config: FalaConfig, executor: Executor | None,
+                 cache: bool) -> None:
+        self.out, self.evaluate, self.settings = out, evaluate, settings
+        self.max_iterations, self.config, self.executor = max_iterations, config, executor
+        self.costs: dict[bytes, float] | None = {} if cache else None
+        if ckpt is not None:
+            self.fala = FALA.from_state_dict(ckpt["fala"])
+            self.wall_before = float(ckpt["wall_time_s"])
+            _truncate_rows(out / HISTORY_FILE, self.fala.iteration)
+            _truncate_rows(out / PROBABILITIES_FILE, self.fala.iteration)
+        else:
+            self.fala = FALA(config, seed=settings["seed"])
+            self.wall_before = 0.0
+        self.fresh = ckpt is None
+        self.history = _RowWriter(out / HISTORY_FILE, history_columns(config), self.fresh)
+        self.probs = _RowWriter(out / PROBABILITIES_FILE, probability_columns(config), self.fresh)
+        self.t_start = time.perf_counter()
+
+    def close(self) -> None:
+        self.history.close()
+        self.probs.close()
+
+    def wall(self) -> float:
+        return self.wall_before + (time.perf_counter() - self.t_start)
+
+    def costs_of(self, weights: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        """Costs of the weight sets, evaluated together (uncached ones only) on the executor."""
+        from .executors import evaluate_many
+
+        keys = [np.concatenate(w).tobytes() for w in weights]
+        known = self.costs if self.costs is not None else {}
+        todo = {k: w for k, w in zip(keys, weights) if k not in known}
+        fresh = dict(zip(todo, evaluate_many(self.evaluate, list(todo.values()), self.executor)))
+        if self.costs is not None:
+            self.costs.update(fresh)
+        return [fresh[k] if k in fresh else known[k] for k in keys]
+
+    def record(self, step: FalaStep) -> None:
+        """history.csv and probabilities.csv rows of ``step`` (each fsynced)."""
+        fala = self.fala
+        q, r = fala.weights_for(step.indices)
+        self.history.write(
+            [step.iteration, _fmt(step.cost), _fmt(step.rc), _fmt(step.reward)]
+            + [f"{w:g}" for w in np.concatenate([q, r])]
+            + [_fmt(fala.min_max_probability), _fmt(step.j_min), _fmt(step.j_mean)]
+            + [_fmt(fala.best[2])]
+        )
+        self.probs.write([step.iteration] + [f"{p:.6g}" for p in fala.probabilities.ravel()])
+
+    def checkpoint(self) -> None:
+        """Replace checkpoint.json atomically with the current loop state."""
+        state = {
+            "version": CHECKPOINT_VERSION,
+            "settings": self.settings,
+            "iteration": self.fala.iteration,
+            "converged": self.fala.converged,
+            "max_iterations": self.max_iterations,
+            "wall_time_s": self.wall(),
+            "fala": self.fala.state_dict(),
+        }
+        atomic_write_text(self.out / CHECKPOINT_FILE, json.dumps(state, indent=1) + "\n")
+
+    def done(self) -> bool:
+        return self.fala.converged or self.fala.iteration >= self.max_iterations
+
+    def iterate(self, on_iteration: Callable[[IterationInfo], None] | None) -> None:
+        """One batch: draw ``batch`` weight sets from the same distribution, evaluate them
+        together, apply the updates in draw order (stopping at convergence), checkpoint."""
+        fala = self.fala
+        k = min(self.settings["batch"], self.max_iterations - fala.iteration)
+        batch = [fala.draw_indices() for _ in range(k)]
+        for idx, c in zip(batch, self.costs_of([fala.weights_for(i) for i in batch])):
+            if not math.isfinite(c):
+                q, r = fala.weights_for(idx)
+                raise ValueError(f"evaluator returned a non-finite cost {c!r} for "
+                                 f"q={q.tolist()}, r={r.tolist()}")
+            step = fala.update(c, idx)
+            self.record(step)
+            if on_iteration is not None:
+                on_iteration(IterationInfo(step, fala, self.max_iterations, self.wall()))
+            if fala.converged:
+                break
+        self.checkpoint()
+
+    def finish(self, stopped: bool) -> dict[str, Any]:
+        """Evaluate and save the learned weights, write summary.json, final checkpoint."""
+        fala, config = self.fala, self.config
+        q, r = fala.most_probable()
+        learned_cost = self.costs_of([(q, r)])[0]
+        save_weights(WeightSet("learned", q, r), self.out / LEARNED_FILE)
+        best = fala.best
+        summary = {
+            "iterations": fala.iteration, "converged": fala.converged, "stopped": stopped,
+            "best_cost": None if best is None else best[2], "learned_cost": learned_cost,
+            "learned_q": q.tolist(), "learned_r": r.tolist(), "wall_time_s": self.wall(),
+            "seed": self.settings["seed"],
+            "best_q": None if best is None else best[0].tolist(),
+            "best_r": None if best is None else best[1].tolist(),
+            "best_iteration": fala.best_iteration,
+            "min_max_probability": fala.min_max_probability,
+            "max_iterations": self.max_iterations, "batch": self.settings["batch"],
+            "reinforcement": config.reinforcement, "fala": config.to_dict(),
+            "metadata": self.settings["metadata"], "automata": automaton_names(config),
+        }
+        atomic_write_text(self.out / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
+        self.checkpoint()
+        return summary
 
 
 def run_tuning(
@@ -226,163 +375,52 @@ def run_tuning(
     config: FalaConfig = FalaConfig(),
     resume: bool = False,
     overwrite: bool = False,
-    workers: int = 1,
+    batch: int | None = None,
+    executor: Executor | None = None,
     cache: bool = True,
     metadata: Mapping[str, Any] | None = None,
     on_iteration: Callable[[IterationInfo], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    workers: int | None = None,
 ) -> dict[str, Any]:
-    """Learn the MPC weights with FALA until converged or ``max_iterations``; returns the summary.
+    """Learn the MPC weights with FALA until converged, ``max_iterations`` or a stop; returns
+    the summary.
 
     evaluate: ``(q (n_q,), r (n_r,)) -> cost`` (default :class:`EpisodeEvaluator()`), must be
-    deterministic for exact resumption, and picklable when ``workers > 1``.
+    deterministic for exact resumption, and picklable for a process or Dask executor.
+    batch: weight sets drawn per update (part of the algorithm, saved; 1 = the paper's).
+    executor: where the evaluations run (:func:`~quad_mpc_ros.core.executors.open_executor`;
+    None = here); not saved, and it does not change any result.
     seed: seeds the automata's generator. resume: continue from ``out_dir/checkpoint.json``
-    (a fresh start when there is none); the seed, workers, FALA config and ``metadata`` (e.g.
+    (a fresh start when there is none); the seed, batch, FALA config and ``metadata`` (e.g.
     the evaluator's settings) must match the checkpoint's, else ValueError.
     overwrite: allow a fresh start in a directory that already holds a checkpoint.
-    See the module docstring for the files written.
+    should_stop: polled before every batch; when it returns True the loop ends there, the
+    learned weights and summary are written (``"stopped": true``) and the checkpoint stays
+    resumable. workers: deprecated alias of ``batch``. See the module docstring for the files.
     """
-    if (
-        isinstance(max_iterations, bool)
-        or int(max_iterations) != max_iterations
-        or max_iterations < 0
-    ):
-        raise ValueError(f"max_iterations must be a non-negative integer, got {max_iterations!r}")
-    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    max_iterations, workers = int(max_iterations), int(workers)
-    evaluate = EpisodeEvaluator() if evaluate is None else evaluate
+    if workers is not None and batch is not None and workers != batch:
+        raise ValueError("give batch only (workers is its deprecated alias)")
+    batch = _count_arg("batch", batch if batch is not None else (1 if workers is None else workers), 1)
+    max_iterations = _count_arg("max_iterations", max_iterations, 0)
+    seed = _count_arg("seed", seed, 0)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = _settings(seed, workers, config, metadata or {})
+    settings = _settings(seed, batch, config, metadata or {})
     for stale in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):
         stale.unlink(missing_ok=True)
-
-    ckpt = load_checkpoint(out) if resume or not overwrite else None
-    if ckpt is not None and not resume:
-        raise ValueError(
-            f"out {out} already holds a tuning run; pass resume to continue it or overwrite"
-        )
-    if ckpt is not None:
-        for key in ("seed", "workers", "fala", "metadata"):
-            if ckpt["settings"].get(key) != settings[key]:
-                raise ValueError(
-                    f"{key} {settings[key]!r} differs from the checkpoint's "
-                    f"{ckpt['settings'].get(key)!r} (resume with the same settings)"
-                )
-        fala = FALA.from_state_dict(ckpt["fala"])
-        wall_before = float(ckpt["wall_time_s"])
-        _truncate_rows(out / HISTORY_FILE, fala.iteration)
-        _truncate_rows(out / PROBABILITIES_FILE, fala.iteration)
-    else:
-        fala = FALA(config, seed=seed)
-        wall_before = 0.0
-    fresh = ckpt is None
-    names = automaton_names(config)
-    history = _RowWriter(out / HISTORY_FILE, history_columns(config), fresh)
-    probs = _RowWriter(out / PROBABILITIES_FILE, probability_columns(config), fresh)
-    t_start = time.perf_counter()
-    costs: dict[bytes, float] | None = {} if cache else None
-    executor: Executor | None = ProcessPoolExecutor(workers) if workers > 1 else None
-
-    def wall() -> float:
-        return wall_before + (time.perf_counter() - t_start)
-
-    def cost_of(q: np.ndarray, r: np.ndarray) -> float:
-        key = np.concatenate([q, r]).tobytes()
-        if costs is not None and key in costs:
-            return costs[key]
-        c = float(evaluate(q, r))
-        if costs is not None:
-            costs[key] = c
-        return c
-
-    def evaluate_batch(batch: list[np.ndarray]) -> list[float]:
-        weights = [fala.weights_for(idx) for idx in batch]
-        if executor is None:
-            return [cost_of(q, r) for q, r in weights]
-        keys = [np.concatenate(w).tobytes() for w in weights]
-        todo = {k: w for k, w in zip(keys, weights) if costs is None or k not in costs}
-        futures = {k: executor.submit(evaluate, *w) for k, w in todo.items()}
-        done = {k: float(f.result()) for k, f in futures.items()}
-        if costs is not None:
-            costs.update(done)
-        return [done[k] if k in done else costs[k] for k in keys]
-
-    def record(step: FalaStep) -> None:
-        q, r = fala.weights_for(step.indices)
-        best = fala.best
-        history.write(
-            [step.iteration, _fmt(step.cost), _fmt(step.rc), _fmt(step.reward)]
-            + [f"{w:g}" for w in np.concatenate([q, r])]
-            + [_fmt(fala.min_max_probability), _fmt(step.j_min), _fmt(step.j_mean)]
-            + [_fmt(best[2])]
-        )
-        probs.write([step.iteration] + [f"{p:.6g}" for p in fala.probabilities.ravel()])
-
-    def checkpoint() -> None:
-        state = {
-            "version": CHECKPOINT_VERSION,
-            "settings": settings,
-            "iteration": fala.iteration,
-            "converged": fala.converged,
-            "max_iterations": max_iterations,
-            "wall_time_s": wall(),
-            "fala": fala.state_dict(),
-        }
-        atomic_write_text(out / CHECKPOINT_FILE, json.dumps(state, indent=1) + "\n")
-
+    ckpt = _restore(out, settings, resume, overwrite)
+    run = _TuningRun(out, EpisodeEvaluator() if evaluate is None else evaluate, settings, ckpt,
+                     max_iterations, config, executor, cache)
     try:
-        if fresh:
-            checkpoint()  # iteration 0: a resume right after start-up finds consistent files
-        while not fala.converged and fala.iteration < max_iterations:
-            k = min(workers, max_iterations - fala.iteration)
-            batch = [fala.draw_indices() for _ in range(k)]
-            batch_costs = evaluate_batch(batch)
-            for idx, c in zip(batch, batch_costs):
-                if not math.isfinite(c):
-                    q, r = fala.weights_for(idx)
-                    raise ValueError(
-                        f"evaluator returned a non-finite cost {c!r} for q={q.tolist()}, "
-                        f"r={r.tolist()}"
-                    )
-                step = fala.update(c, idx)
-                record(step)
-                if on_iteration is not None:
-                    on_iteration(IterationInfo(step, fala, max_iterations, wall()))
-                if fala.converged:
-                    break
-            checkpoint()
-        q, r = fala.most_probable()
-        learned_cost = cost_of(q, r)
-        save_weights(WeightSet("learned", q, r), out / LEARNED_FILE)
-        best = fala.best
-        summary = {
-            "iterations": fala.iteration,
-            "converged": fala.converged,
-            "best_cost": None if best is None else best[2],
-            "learned_cost": learned_cost,
-            "learned_q": q.tolist(),
-            "learned_r": r.tolist(),
-            "wall_time_s": wall(),
-            "seed": int(seed),
-            "best_q": None if best is None else best[0].tolist(),
-            "best_r": None if best is None else best[1].tolist(),
-            "best_iteration": fala.best_iteration,
-            "min_max_probability": fala.min_max_probability,
-            "max_iterations": max_iterations,
-            "workers": workers,
-            "reinforcement": config.reinforcement,
-            "fala": config.to_dict(),
-            "metadata": settings["metadata"],
-            "automata": names,
-        }
-        atomic_write_text(out / SUMMARY_FILE, json.dumps(summary, indent=2) + "\n")
-        checkpoint()
-        return summary
+        if run.fresh:
+            run.checkpoint()  # iteration 0: a resume right after start-up finds consistent files
+        stopped = False
+        while not run.done():
+            if should_stop is not None and should_stop():
+                stopped = True
+                break
+            run.iterate(on_iteration)
+        return run.finish(stopped)
     finally:
-        history.close()
-        probs.close()
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
+        run.close()
