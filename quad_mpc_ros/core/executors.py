@@ -232,6 +232,8 @@ def _dask_client(spec: ExecutorSpec, timeout: float, security: Any) -> tuple[Any
         cluster = LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True,
                                host=DEFAULT_HOST, scheduler_port=0, dashboard_address=None)
         return Client(cluster, timeout=timeout), cluster
+    if spec.kind == "tls":
+        security = _tls_security(spec, security)
     kwargs = {} if security is None else {"security": security}
     try:
         client = Client(spec.address, timeout=timeout, **kwargs)
@@ -242,6 +244,23 @@ def _dask_client(spec: ExecutorSpec, timeout: float, security: Any) -> tuple[Any
             "distributed.comm.tls set?)"
         ) from None
     return client, None
+
+
+def _tls_security(spec: ExecutorSpec, security: Any) -> Any:
+    """``security``, or Dask's configured one; ExecutorError if it has no client certificate."""
+    from distributed import Security
+
+    security = Security() if security is None else security
+    missing = [name for name, value in (("ca-file", security.tls_ca_file),
+                                        ("client.cert", security.tls_client_cert))
+               if not value]
+    if missing:
+        raise ExecutorError(
+            f"executor {spec}: tls:// needs certificates in Dask's security configuration; "
+            f"missing distributed.comm.tls.{', distributed.comm.tls.'.join(missing)} (e.g. "
+            "DASK_DISTRIBUTED__COMM__TLS__CA_FILE, ..._CLIENT__CERT, ..._CLIENT__KEY)"
+        )
+    return security
 
 
 def _check_workers(client: Any, spec: ExecutorSpec, timeout: float) -> None:
