@@ -124,3 +124,13 @@ def test_robustness_command_bad_input(tmp_path):
                      "--out", str(tmp_path)]) == 1
     assert cli_main(["robustness", "--weights", "paper-learned", "paper-learned",
                      "--scenarios", "smoke", "--out", str(tmp_path)]) == 1
+
+
+def test_evaluate_weights_is_the_same_on_a_process_pool():
+    from quad_mpc_ros.core.executors import open_executor
+
+    scs = load_suite("smoke")
+    ref = evaluate_weights(PAPER_LEARNED, scs)
+    with open_executor("process:2") as ex:
+        assert evaluate_weights(PAPER_LEARNED, scs, executor=ex) == ref
+    assert len({r.cost for r in ref}) == len(ref)  # distinct scenarios: the check can fail

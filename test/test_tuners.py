@@ -160,3 +160,64 @@ def test_tuners_command_bad_input(tmp_path):
     assert cli_main(["tuners", "--budget", "0", "--out", str(tmp_path)]) == 1
     assert cli_main(["tuners", "--tuners", "nope", "--out", str(tmp_path)]) == 1
     assert cli_main(["tuners", "--scenarios", "nope", "--out", str(tmp_path)]) == 1
+
+
+# ---- placement -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def pool():
+    from quad_mpc_ros.core.executors import open_executor
+
+    with open_executor("process:2") as ex:
+        yield ex
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_tuner_results_do_not_depend_on_the_executor(name, pool):
+    serial = run_tuner(name, SyntheticEvaluator(), 14, seed=1)
+    placed = run_tuner(name, SyntheticEvaluator(), 14, seed=1, executor=pool)
+    np.testing.assert_array_equal(placed.costs, serial.costs)
+    np.testing.assert_array_equal(placed.best_q, serial.best_q)
+
+
+def test_scenario_batch_tuning_is_the_same_on_a_process_pool(pool):
+    from quad_mpc_ros.core.scenarios import GeneratorRanges, ScenarioBatchEvaluator, \
+        generate_scenarios
+
+    ev = ScenarioBatchEvaluator(generate_scenarios(2, seed=1, ranges=GeneratorRanges(steps=10)))
+    a = run_tuner("cmaes", ev, 12, seed=0)
+    b = run_tuner("cmaes", ev, 12, seed=0, executor=pool)
+    np.testing.assert_array_equal(a.costs, b.costs)
+
+
+@pytest.mark.skipif("tpe" not in NAMES, reason="optuna not installed")
+def test_tpe_batch_one_is_sequential_tpe_and_larger_batches_are_recorded(pool):
+    import optuna
+
+    from quad_mpc_ros.core.fala import AUTOMATON_NAMES
+
+    ev = SyntheticEvaluator()
+    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=5))
+
+    def objective(trial):
+        k = np.array([trial.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
+        w = 2.0 ** k
+        return ev(w[:12], w[12:])
+
+    study.optimize(objective, n_trials=15)  # optuna's own sequential loop
+    seq = run_tuner("tpe", ev, 15, seed=5)
+    np.testing.assert_array_equal(seq.costs, [t.value for t in study.trials])
+    assert seq.extra["batch"] == 1
+    b4 = run_tuner("tpe", ev, 15, seed=5, tpe_batch=4)
+    assert b4.extra["batch"] == 4 and not np.array_equal(b4.costs, seq.costs)
+    np.testing.assert_array_equal(run_tuner("tpe", ev, 15, seed=5, executor=pool,
+                                            tpe_batch=4).costs, b4.costs)
+
+
+def test_tuners_command_on_a_process_pool_equals_serial(tmp_path):
+    base = ["tuners", "--budget", "5", "--seeds", "1", "--steps", "6", "--tuners", "random",
+            "cmaes", "--quiet", "--no-plots"]
+    assert cli_main(base + ["--out", str(tmp_path / "s")]) == 0
+    assert cli_main(base + ["--out", str(tmp_path / "p"), "--executor", "process:2"]) == 0
+    runs = [json.loads((tmp_path / d / "tuners.json").read_text())["runs"] for d in "sp"]
+    assert [r["costs"] for r in runs[0]] == [r["costs"] for r in runs[1]]
+    assert cli_main(base + ["--out", str(tmp_path / "x"), "--executor", "nope"]) == 1

@@ -323,3 +323,42 @@ def test_compare_command_writes_table_and_fig5(tmp_path, capsys):
     assert all(n in md for n in names) and "solver failures" in md
     assert (out / "fig5_accumulated_error.png").read_bytes()[:4] == b"\x89PNG"
     assert cli_main(["compare", "--out", str(out), "--weights", "no-such-set"]) == 1
+
+
+# ---- stop callback, batch alias, checkpoint version 1 -----------------------------------------
+def test_stop_callback_finishes_the_files_and_the_run_resumes(reference_run, tmp_path):
+    seen = []
+    summary = run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+                         on_iteration=lambda info: seen.append(info.step.iteration),
+                         should_stop=lambda: len(seen) >= 9)
+    assert summary["stopped"] is True and summary["iterations"] == 9 and not summary["converged"]
+    assert len(read_rows(tmp_path / HISTORY_FILE)[1]) == 9
+    assert json.loads((tmp_path / SUMMARY_FILE).read_text())["iterations"] == 9
+    assert load_weights(tmp_path / LEARNED_FILE).q.tolist() == summary["learned_q"]
+    done = run_tuning(tmp_path, SyntheticEvaluator(), seed=7, max_iterations=5000, config=CFG,
+                      resume=True)
+    assert done["stopped"] is False
+    assert comparable(tmp_path) == comparable(reference_run)
+
+
+def test_workers_is_a_deprecated_alias_of_batch(tmp_path, capsys):
+    run_tuning(tmp_path / "a", SyntheticEvaluator(), seed=1, max_iterations=6, workers=3)
+    assert load_checkpoint(tmp_path / "a")["settings"]["batch"] == 3
+    with pytest.raises(ValueError, match="batch only"):
+        run_tuning(tmp_path / "b", SyntheticEvaluator(), seed=1, batch=2, workers=3)
+    assert cli_main(_tune_cmd(tmp_path / "c", "--workers", "2", "--max-iterations", "4")[3:]) == 0
+    assert "deprecated" in capsys.readouterr().err
+    assert load_checkpoint(tmp_path / "c")["settings"]["batch"] == 2
+
+
+def test_version_1_checkpoint_resumes(tmp_path):
+    kw = dict(seed=4, max_iterations=12, batch=2)
+    run_tuning(tmp_path / "ref", SyntheticEvaluator(), **kw)
+    run_tuning(tmp_path / "old", SyntheticEvaluator(), **{**kw, "max_iterations": 6})
+    ck = json.loads((tmp_path / "old" / CHECKPOINT_FILE).read_text())
+    ck["version"], ck["settings"]["workers"] = 1, ck["settings"].pop("batch")
+    (tmp_path / "old" / CHECKPOINT_FILE).write_text(json.dumps(ck))
+    assert load_checkpoint(tmp_path / "old")["settings"]["batch"] == 2
+    run_tuning(tmp_path / "old", SyntheticEvaluator(), **kw, resume=True)
+    assert (tmp_path / "old" / HISTORY_FILE).read_bytes() == \
+        (tmp_path / "ref" / HISTORY_FILE).read_bytes()

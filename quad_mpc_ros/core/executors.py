@@ -274,8 +274,8 @@ def _check_workers(client: Any, spec: ExecutorSpec, timeout: float) -> None:
     missing = {w: r for w, r in reports.items() if not str(r).startswith("ok")}
     if missing:
         raise ExecutorError(
-            f"Dask worker(s) {sorted(missing)} cannot import {PACKAGE} ({next(iter(missing.values()))}); "
-            "install the project in every worker's environment"
+            f"Dask worker(s) {sorted(missing)} cannot import {PACKAGE} "
+            f"({next(iter(missing.values()))}); install the project in every worker's environment"
         )
 
 

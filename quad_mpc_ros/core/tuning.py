@@ -401,7 +401,9 @@ def run_tuning(
     """
     if workers is not None and batch is not None and workers != batch:
         raise ValueError("give batch only (workers is its deprecated alias)")
-    batch = _count_arg("batch", batch if batch is not None else (1 if workers is None else workers), 1)
+    if batch is None:
+        batch = 1 if workers is None else workers
+    batch = _count_arg("batch", batch, 1)
     max_iterations = _count_arg("max_iterations", max_iterations, 0)
     seed = _count_arg("seed", seed, 0)
     out = Path(out_dir)
