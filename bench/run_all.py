@@ -1,6 +1,6 @@
 """``make bench``: run every benchmark, write ``results.json`` and ``RESULTS.md``, print the table.
 
-Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,tuning,ros]``
+Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,tuning,ros,executors]``
 (default DIR: this folder). ``--quick`` is a fast smoke run (few states and repetitions, a short
 tuning run, 50 ROS steps): its numbers are not meant to be quoted.
 
@@ -26,7 +26,7 @@ sys.path.insert(0, str(HERE))
 
 from _common import machine_info  # noqa: E402
 
-BENCHES = ("mpc", "episode", "tuning", "ros")
+BENCHES = ("mpc", "episode", "tuning", "ros", "executors")
 
 #: (label, target text, predicate on the value or None)
 TARGETS = {
@@ -138,6 +138,8 @@ def table_rows(results: dict) -> list[tuple[str, str, str, str]]:
             rows.append((f"ROS lockstep, {variant}", "not measurable: " + r.get("reason", ""), "", ""))
     if ros and not ros.get("variants"):
         rows.append(("ROS lockstep", "not measurable: " + ros.get("reason", ""), "", ""))
+    import bench_executors
+    rows += bench_executors.table_rows(results.get("executors") or {})
     return rows
 
 
@@ -192,6 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         elif name == "ros":
             import bench_ros
             results["ros"] = bench_ros.run(args.quick)
+        elif name == "executors":
+            import bench_executors
+            results["executors"] = bench_executors.run(args.quick)
         print(f"[bench] {name} done in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
