@@ -148,6 +148,15 @@ class SerialExecutor(Executor):
         return future
 
 
+class _CancelOnError:
+    """Leaving the ``with`` block on an exception (Ctrl-C, a failed task) cancels the work
+    still queued instead of waiting for it."""
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        self.shutdown(wait=exc_type is None, cancel_futures=exc_type is not None)
+        return False
+
+
 @runtime_checkable
 class Restartable(Protocol):
     """An executor that can replace itself after its workers died (see :func:`run_tasks`)."""
@@ -155,8 +164,13 @@ class Restartable(Protocol):
     def restart(self) -> None: ...
 
 
-class ProcessExecutor(Executor):
-    """N local processes (``forkserver``: safe next to threads); :meth:`restart` after a kill."""
+class ProcessExecutor(_CancelOnError, Executor):
+    """N local processes; :meth:`restart` after a kill.
+
+    ``forkserver`` start method: safe next to the threads of a Dask client or a ROS node (a
+    plain fork is not). As with ``spawn``, a script using it needs the usual
+    ``if __name__ == "__main__":`` guard.
+    """
 
     def __init__(self, workers: int) -> None:
         self.workers = int(workers)
@@ -193,7 +207,7 @@ def _probe_source() -> Callable[[], str]:
     return namespace["probe"]
 
 
-class DaskExecutor(Executor):
+class DaskExecutor(_CancelOnError, Executor):
     """A Dask ``Client.get_executor(pure=False)``; closes the client (and a private cluster).
 
     pure=False: identical submissions would otherwise be merged into one task. The Dask
