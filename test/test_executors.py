@@ -187,7 +187,6 @@ def test_process_pool_killed_process_is_replaced_and_results_identical():
         timer.join()
 
 
-@pytest.mark.slow
 def test_driver_killed_then_resumed_on_dask_equals_uninterrupted(cluster, tmp_path):
     base = [sys.executable, "-m", "quad_mpc_ros.cli", "tune", "--quiet", "--no-plots",
             "--evaluator", "synthetic", "--seed", "5", "--learning-rate", "0.03"]
