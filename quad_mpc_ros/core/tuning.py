@@ -18,7 +18,7 @@ tuner node can pass its own evaluator. Files written in the output directory:
   parameter file for ``mpc_guidance`` (:func:`~quad_mpc_ros.core.weights.save_weights`).
 - ``summary.json``: ``iterations``, ``converged``, ``best_cost``, ``learned_cost`` (cost of the
   learned weights, evaluated once at the end), ``learned_q``, ``learned_r``, ``wall_time_s``,
-  ``seed`` and a few more settings.
+  ``seed``, ``stopped`` (ended by ``should_stop``), ``batch`` and a few more settings.
 
 Order inside an iteration: CSV rows first, then the checkpoint. A kill (SIGKILL included) at any
 moment therefore leaves a checkpoint of iteration n and CSV files with n or n + 1 (possibly
