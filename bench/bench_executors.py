@@ -2,8 +2,8 @@
 
 Side by side in one run (rounds interleaved, so load drift hits every executor alike):
 
-- ``batch``: evaluate_many of W weight sets on the ``train`` suite (8 scenarios each, so 8 W
-  independent 150-step episodes) on ``serial``, ``process:1``, ``process:2``, ``dask:1`` and
+- ``batch``: evaluate_many of W = 4 weight sets on the ``train`` suite (8 scenarios each, so
+  8 W independent 150-step episodes) on ``serial``, ``process:1``, ``process:2``, ``dask:1`` and
   ``dask:2`` (private Dask clusters on 127.0.0.1, single-threaded worker processes). Median
   wall time per executor and its speed-up over serial. Executor start-up is reported apart.
 - ``overhead``: per-task cost of an empty task on ``dask:1`` and ``process:1``, one at a time
@@ -102,8 +102,8 @@ def run(quick: bool = False) -> dict:
 
     scenarios = _suite(quick)
     ev = ScenarioBatchEvaluator(scenarios)
-    ws = _weights(1 if quick else 2)
-    rounds = 1 if quick else 3
+    ws = _weights(1 if quick else 4)
+    rounds = 1 if quick else 5
     execs, startup = {}, {}
     try:
         for spec in SPECS:

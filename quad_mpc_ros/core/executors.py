@@ -243,8 +243,10 @@ def _dask_client(spec: ExecutorSpec, timeout: float, security: Any) -> tuple[Any
     except ImportError as exc:
         raise ExecutorError(f"executor {spec}: Dask distributed is not installed ({exc})") from None
     if spec.kind == "dask":
-        cluster = LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True,
-                               host=DEFAULT_HOST, scheduler_port=0, dashboard_address=None)
+        with warnings.catch_warnings():  # its HTTP server (127.0.0.1) moves off a busy 8787
+            warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+            cluster = LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True,
+                                   host=DEFAULT_HOST, scheduler_port=0, dashboard_address=None)
         return Client(cluster, timeout=timeout), cluster
     if spec.kind == "tls":
         security = _tls_security(spec, security)
