@@ -16,7 +16,7 @@ Rules:
   subscribers (MPC, tuner, recorder: every one started here), so none misses step 0;
 - ``vehicles`` = V > 1: V plant + MPC pairs, in namespaces ``<ns>/uav1`` .. ``<ns>/uavV``,
   each with its own clock; the tuner (in ``<ns>``, on wall time) flies one weight set per
-  vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --workers V``);
+  vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --batch V``);
 - ``tune``: the plant pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
   exits when finished (``shutdown_on_finish``), writes into ``tune_out`` (default: the
   per-namespace folder of :func:`default_tune_out`) and, with ``resume``, continues the run

@@ -406,9 +406,9 @@ def test_bringup_tune_with_two_vehicles_equals_offline_batch_two(ros, tmp_path):
     assert res.returncode == 0, text
     assert "started uav1/plant, uav1/mpc, uav2/plant, uav2/mpc, tuner" in text
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["workers"] == 2 and summary["iterations"] == iterations
+    assert summary["batch"] == 2 and summary["iterations"] == iterations
     off = tmp_path / "offline"
-    run_tuning(off, EpisodeEvaluator(steps=steps), seed=seed, max_iterations=iterations, workers=2,
+    run_tuning(off, EpisodeEvaluator(steps=steps), seed=seed, max_iterations=iterations, batch=2,
                metadata=summary["metadata"])
     ros_rows, off_rows = _history(out / "history.csv"), _history(off / "history.csv")
     assert len(ros_rows) == len(off_rows) == iterations
