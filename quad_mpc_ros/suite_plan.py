@@ -17,7 +17,10 @@ Rules:
 - ``vehicles`` = V > 1: V plant + MPC pairs, in namespaces ``<ns>/uav1`` .. ``<ns>/uavV``,
   each with its own clock; the tuner (in ``<ns>``, on wall time) flies one weight set per
   vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --workers V``);
-- ``tune``: the plant pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
+- ``tune``: the plant starts with ``autostart`` false, so its first episode is the one the
+  tuner's first ``reset`` starts (an autostarted plant flies an episode with the MPC's start-up
+  weights first, and its odometry, stamped 0..Nt like the tuner's own, can be taken for the
+  first evaluated episode); it pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
   exits when finished (``shutdown_on_finish``), writes into ``tune_out`` (default: the
   per-namespace folder of :func:`default_tune_out`) and, with ``resume``, continues the run
   there.
@@ -187,6 +190,7 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
             tuner_over["resume"] = True
         steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", 150)
         plant_over["max_steps"] = int(steps)
+        plant_over["autostart"] = False  # every episode flown is one the tuner reset (module doc)
         tuner = NodeLaunch("tuner", ns, tuple(tuner_files), tuner_over, remaps)
     if mode == "lockstep":
         # the first steps wait for every odom subscriber started here: MPC, tuner, recorder

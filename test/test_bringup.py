@@ -422,3 +422,15 @@ def test_bringup_tune_with_two_vehicles_equals_offline_batch_two(ros, tmp_path):
     assert "batch 2" in text and "/uav1/reset" in text and "/uav2/reset" in text
     per = re.search(r"episodes per vehicle: uav1 (\d+), uav2 (\d+)", text)
     assert per and int(per.group(1)) >= 1 and int(per.group(2)) >= 1, text
+
+
+def test_plan_tuning_plant_flies_only_the_episodes_the_tuner_resets():
+    """An autostarted plant's own first episode would be counted as the tuner's first one
+    (test_lockstep_episode): under --tune the plant waits for the tuner's first reset."""
+    from quad_mpc_ros.suite_plan import BringupOptions, plan_suite
+
+    for opts in (BringupOptions(tune=True), BringupOptions(tune=True, vehicles=2)):
+        plants = [n for n in plan_suite(opts) if n.node == "plant"]
+        assert plants and all(n.overrides["autostart"] is False for n in plants)
+    plant = next(n for n in plan_suite(BringupOptions()) if n.node == "plant")
+    assert "autostart" not in plant.overrides  # flying without a tuner: config/plant.yaml's

@@ -52,3 +52,25 @@ def test_divergence_and_unusable_odometry_cost_the_offline_penalty(episode):
         mon.feed(DT_NS, bad)
         assert mon.done and mon.diverged
         assert mon.cost() == bounds.penalty(20) == 20 * 50.0**2
+
+
+def test_an_episode_the_plant_flew_on_its_own_is_indistinguishable_from_the_reset_one():
+    """Root cause of the flaky bring-up resume test: an autostarted plant flies a first episode
+    with the MPC's start-up weights. Its odometry, stamped 0..Nt exactly like the episode the
+    tuner's reset starts, arrives after the tuner took its generation snapshot and completes a
+    generation: the tuner took the free run's cost (789.7078149638322, paper-learned weights)
+    for its first episode's. The stream alone cannot tell them apart, so the fix is that the
+    plant flies nothing before the tuner's reset (bring-up --tune: autostart false)."""
+    from quad_mpc_ros.core.weights import TRIAL_AND_ERROR
+
+    free = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=10)
+    own = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=10)
+    assert free.cost == 789.7078149638322  # the number of the failing runs
+    mon = LockstepEpisodeMonitor(10, np.zeros(3))
+    gen0 = mon.generation  # snapshot before the reset call, as RosEpisodeEvaluator takes it
+    for k, x in enumerate(free.states):  # the free run's odometry, still on its way
+        mon.feed(k * DT_NS, x)
+    assert mon.generation > gen0 and mon.done and mon.cost() == free.cost  # taken for our own
+    for k, x in enumerate(own.states):  # the episode of the reset, too late
+        mon.feed(k * DT_NS, x)
+    assert mon.cost() == pytest.approx(own.cost, rel=1e-12) and own.cost != free.cost

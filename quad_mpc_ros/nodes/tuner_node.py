@@ -15,7 +15,9 @@ A service that does not answer within ``service_timeout`` s, an episode not comp
 ``episode_timeout`` wall s, or a missed step fails the attempt; after ``max_attempts`` the run
 fails (exit 1 with ``shutdown_on_finish``; the checkpoint of the finished iterations stays
 valid, ``resume: true`` continues it). The tuner needs a lockstep plant; give the plant
-``max_steps`` = ``episode_steps`` so it pauses between episodes (``quad-mpc bringup --tune``).
+``max_steps`` = ``episode_steps`` so it pauses between episodes, and ``autostart`` false so it
+flies nothing before the first ``reset`` (``quad-mpc bringup --tune`` sets both): the odometry of
+an episode the plant flew on its own is stamped 0..Nt like the tuner's and can be counted as it.
 
 Topics and services (relative): subscribes ``odom``; publishes ``fala/episode`` and
 ``fala/probabilities`` (transient-local; layouts in :mod:`.fala_messages`); offers ``fala/start``
