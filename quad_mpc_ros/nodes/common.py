@@ -151,8 +151,20 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
-        rclpy.try_shutdown()
+        try_shutdown()
     return code
+
+
+def try_shutdown() -> None:
+    """Shut the default context down unless it already is. rclpy's ``try_shutdown`` checks and
+    then shuts down; a SIGINT / SIGTERM handled in between (rclpy's signal handler shuts the
+    context down itself) makes it raise RCLError "rcl_shutdown already called", which is a
+    clean stop, not a failure. Any other error propagates."""
+    try:
+        rclpy.try_shutdown()
+    except RuntimeError:  # RCLError
+        if rclpy.ok():
+            raise
 
 
 def steady_clock() -> Clock:

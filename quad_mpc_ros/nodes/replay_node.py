@@ -54,6 +54,7 @@ from ..mcap_io.replay_schedule import (
     subscriber_wait,
 )
 from ..mcap_io.replay_settings import PARAMETER_DEFAULTS, ReplaySettings, cli_values, split_ros_args
+from . import common
 
 NODE_NAME = "mcap_replay"
 WAIT_POLL_S = 0.02  # s between subscriber-count checks while waiting to start
@@ -242,7 +243,7 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.stop()
             node.destroy_node()
-        rclpy.try_shutdown()
+        common.try_shutdown()  # tolerates the signal handler's concurrent shutdown
     return code
 
 
