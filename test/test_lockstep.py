@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from quad_mpc_ros.core.errors import ValidationError
-from quad_mpc_ros.core.lockstep import Action, Lockstep, LockstepConfig, Phase
+from quad_mpc_ros.core.lockstep import Action, Lockstep, LockstepConfig, Phase, Verdict
 
 DT = 100_000_000
 
@@ -63,3 +63,56 @@ def test_timer_graph_change_no_controller_retries_then_time_out():
 def test_config_rejects_bad_values(kw):
     with pytest.raises(ValidationError):
         LockstepConfig(**{"dt_ns": DT, **kw})
+
+
+def test_reset_while_an_answer_is_in_flight_never_takes_it_for_the_new_step_0():
+    """Root cause of the tuner's first-episode mismatch: every episode starts at stamp 0, so an
+    answer to the free run's step 0 (old weights) arriving after the reset used to be accepted
+    as the reset episode's step 0 command."""
+    ls = _ls(command_timeout=0.5)
+    ls.reset()
+    assert ls.offer(0.0, (1, 1))  # step 0 of the free run offered; the MPC answers (in flight)
+    assert not ls.request_reset(0.01, (1, 1)) and ls.phase is Phase.RESETTING
+    assert not ls.offer(0.02, (1, 1))  # nothing offered while the old answer is awaited
+    assert ls.command(DT) is Verdict.IGNORE
+    assert ls.command(0) is Verdict.RESET  # the stale answer: dropped, the reset happens now
+    ls.reset()
+    assert ls.offer(0.03, (1, 1)) and ls.command(0) is Verdict.STEP  # the new episode's answer
+    ls.stepped()
+    assert ls.k == 1
+
+
+def test_deferred_reset_waits_for_every_offer_of_the_step_or_the_timeout():
+    ls = _ls(command_timeout=0.5, max_retries=2)
+    ls.reset()
+    ls.offer(0.0, (1, 1))
+    assert ls.tick(0.6, (1, 1)) is Action.RETRY
+    ls.offer(0.6, (1, 1))  # step 0 published twice: two answers may come
+    assert not ls.request_reset(0.7, (1, 1))
+    assert ls.command(0) is Verdict.IGNORE and ls.command(0) is Verdict.RESET
+    ls.reset()
+    ls.offer(1.0, (1, 1))
+    assert not ls.request_reset(1.1, (1, 1))  # the answer is lost (best-effort reader)
+    assert not ls.request_reset(1.2, (1, 1))  # a second request while deferred: still one
+    assert ls.tick(1.5, (1, 1)) is Action.NONE and ls.tick(1.6, (1, 1)) is Action.RESET
+
+
+@pytest.mark.parametrize("state", ["held", "paused", "stepped", "no_controller", "stopped"])
+def test_reset_is_immediate_when_no_answer_can_be_in_flight(state):
+    ls = _ls(max_steps=1, min_subscribers=1)
+    ls.reset()
+    graph = (0, 1) if state == "no_controller" else (1, 1)
+    if state == "held":
+        assert not ls.offer(0.0, (1, 0))
+    elif state in ("paused", "stepped"):
+        ls.offer(0.0, graph)
+        assert ls.command(0) is Verdict.STEP
+        ls.stepped()
+        if state == "paused":
+            assert ls.offer(0.1, graph) and ls.phase is Phase.PAUSED
+    elif state == "stopped":
+        ls.offer(0.0, graph)
+        ls.stop()
+    else:
+        ls.offer(0.0, graph)
+    assert ls.request_reset(1.0, graph) and ls.k == 0 and ls.phase is Phase.HELD

@@ -12,6 +12,12 @@ Phases (:class:`Phase`):
   miss step 0); the timer offers it again until they are there.
 - WAITING: step k was published; a command stamped k*dt advances, any other is ignored.
 - PAUSED: step ``max_steps`` was published and is not run (until ``reset``).
+- RESETTING: a reset was requested while step k waited for a controller's answer
+  (:meth:`Lockstep.request_reset`). Stamps name a step only within an episode (every episode
+  starts at stamp 0), so an answer already on its way to the old step 0 would be taken for the
+  new episode's step 0 answer: a command computed from an older plan or older weights. The
+  plant first lets the answers to its offers of step k arrive (and drops them), at most
+  ``command_timeout`` wall s, then restarts (:attr:`Verdict.RESET` / :attr:`Action.RESET`).
 
 Timer decisions (:class:`Action`): re-offer step k when the graph changed (a controller or
 subscriber appeared); after ``command_timeout`` without a controller keep offering; with one,
@@ -34,6 +40,7 @@ class Phase(enum.Enum):
     HELD = "held"
     WAITING = "waiting"
     PAUSED = "paused"
+    RESETTING = "resetting"
 
 
 class Action(enum.Enum):
@@ -44,6 +51,15 @@ class Action(enum.Enum):
     NO_CONTROLLER = "no_controller"  # re-publish step k, log "waiting for a controller"
     RETRY = "retry"  # re-publish step k, log the retry
     TIME_OUT = "time_out"  # integrate with the held command and offer step k+1
+    RESET = "reset"  # a requested reset can happen now (its in-flight answers timed out)
+
+
+class Verdict(enum.Enum):
+    """What the node does with a command (:meth:`Lockstep.command`)."""
+
+    IGNORE = "ignore"  # not the answer to the step waited for (late, or an earlier episode's)
+    STEP = "step"  # the answer to step k: integrate with it and offer step k+1
+    RESET = "reset"  # the last awaited answer of the old episode: drop it, reset now
 
 
 @dataclass(frozen=True)
@@ -76,6 +92,8 @@ class Lockstep:
         self.timeouts = 0
         self._published_at = 0.0
         self._graph: Graph = (-1, -1)
+        self._unanswered = 0  # offers of step k not yet answered (a controller answers each)
+        self._reset_at = 0.0  # wall s of the deferred reset request
 
     @property
     def stamp_ns(self) -> int:
@@ -86,22 +104,37 @@ class Lockstep:
         """Back to step 0 (sim time 0), ready to offer it (call :meth:`offer`)."""
         self.k = 0
         self.retries = 0
+        self._unanswered = 0
         self.phase = Phase.HELD
 
+    def request_reset(self, now: float, graph: Graph) -> bool:
+        """A reset is wanted at wall time ``now`` (s): True if it happened (:meth:`reset`; offer
+        step 0 next); False if it is deferred (RESETTING) because step k waits for answers from
+        a controller in the ``graph``: the node resets on :attr:`Verdict.RESET` or
+        :attr:`Action.RESET` (module docstring)."""
+        if self.phase is Phase.RESETTING:
+            return False
+        if self.phase is Phase.WAITING and graph[0] > 0 and self._unanswered > 0:
+            self.phase, self._reset_at = Phase.RESETTING, now
+            return False
+        self.reset()
+        return True
+
     def stop(self) -> None:
-        """Offer nothing until :meth:`reset` (lifecycle deactivate)."""
+        """Offer nothing until :meth:`reset` (lifecycle deactivate; a deferred reset is dropped)."""
         self.phase = Phase.STOPPED
 
     def offer(self, now: float, graph: Graph) -> bool:
         """Try to offer step k: True if the node must publish it now (then WAITING, or PAUSED
         after step ``max_steps``); False if it is HELD for subscribers. Returns False when
-        STOPPED or PAUSED."""
-        if self.phase in (Phase.STOPPED, Phase.PAUSED):
+        STOPPED, PAUSED or RESETTING."""
+        if self.phase in (Phase.STOPPED, Phase.PAUSED, Phase.RESETTING):
             return False
         if graph[1] < self.config.min_subscribers:
             self.phase = Phase.HELD
             return False
         self._published_at, self._graph = now, graph
+        self._unanswered += 1
         self.phase = Phase.PAUSED if self.config.max_steps and self.k >= self.config.max_steps else Phase.WAITING
         return True
 
@@ -110,16 +143,30 @@ class Lockstep:
         are late answers to an earlier step or an earlier episode: ignored)."""
         return self.phase is Phase.WAITING and stamp_ns == self.stamp_ns
 
+    def command(self, stamp_ns: int) -> Verdict:
+        """What to do with a (valid) command stamped ``stamp_ns``: STEP with the answer to the
+        step waited for; while RESETTING, RESET once every offer of the old step k was answered
+        (the answers are dropped); IGNORE otherwise."""
+        if stamp_ns != self.stamp_ns or self.phase not in (Phase.WAITING, Phase.RESETTING):
+            return Verdict.IGNORE
+        if self.phase is Phase.WAITING:
+            return Verdict.STEP
+        self._unanswered -= 1
+        return Verdict.RESET if self._unanswered <= 0 else Verdict.IGNORE
+
     def stepped(self) -> None:
         """Step k was integrated: now step k+1 (call :meth:`offer` next)."""
         self.k += 1
         self.retries = 0
+        self._unanswered = 0
         self.phase = Phase.HELD
 
     def tick(self, now: float, graph: Graph) -> Action:
         """Timer decision at wall time ``now`` (s) with the current graph."""
         if self.phase is Phase.HELD:
             return Action.OFFER
+        if self.phase is Phase.RESETTING:  # old answers lost (best-effort reader) or no answer
+            return Action.RESET if now - self._reset_at >= self.config.command_timeout else Action.NONE
         if self.phase is not Phase.WAITING:
             return Action.NONE
         if graph != self._graph:

@@ -8,7 +8,9 @@ which must not lose a lockstep step, and best-effort ones such as the MPC), in l
 a namespace, whose nodes get ``-r /clock:=/<ns>/clock``) and ``/diagnostics`` (~1 Hz);
 subscribes ``cmd/wrench`` (body frame: ``force.z = U1``, ``torque = (l U2, l U3, U4)``;
 keep-last 10). Service ``reset`` (Trigger): hover at ``initial_position``/``initial_yaw``, hover
-command, step 0 and sim time 0.
+command, step 0 and sim time 0; in lockstep a reset while the controller's answer to the current
+step is on its way happens once that answer arrived (dropped; at most ``command_timeout``), so it
+is never taken for the new step 0's answer.
 
 Lifecycle: configure checks parameters; activate starts step 0; deactivate stops stepping.
 ``autostart`` (true) configures and activates at start (invalid parameters: one error line,
@@ -46,7 +48,7 @@ from std_srvs.srv import Trigger
 from .. import names
 from ..core.dynamics import step as plant_step
 from ..core.episode import hover_state
-from ..core.lockstep import Action, CommandHold, Lockstep, Phase
+from ..core.lockstep import Action, CommandHold, Lockstep, Phase, Verdict
 from . import common, plant_parameters
 from .common import COMMAND_QOS, MONITOR_QOS, ODOM_PUB_QOS
 
@@ -139,6 +141,14 @@ class PlantNode(LifecycleNode):
         self._hold = CommandHold(self._hover, self.command_timeout)
         self._diverged_logged, self._held_logged = False, -1
 
+    def _request_episode(self) -> None:
+        """Reset now, or once the answers in flight to the current lockstep step arrived
+        (core.lockstep RESETTING: they must not be taken for the new step 0's answer)."""
+        if self.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):
+            self._start_episode()
+        else:
+            self.get_logger().debug(f"reset deferred until the answer to step {self.lockstep.k} arrived")
+
     def _start_episode(self) -> None:
         self._restart_state()
         self.lockstep.reset()
@@ -186,13 +196,20 @@ class PlantNode(LifecycleNode):
             return
         if self.mode == "realtime":
             self._hold.update(u, time.monotonic())
-        elif self.lockstep.accepts(common.stamp_to_ns(msg.header.stamp)):
+            return
+        verdict = self.lockstep.command(common.stamp_to_ns(msg.header.stamp))
+        if verdict is Verdict.STEP:
             self._u = u
             self._advance()
+        elif verdict is Verdict.RESET:  # the old episode's last awaited answer: dropped
+            self._start_episode()
 
     def _on_lockstep_timer(self) -> None:
         ls = self.lockstep
         action = ls.tick(time.monotonic(), self._graph())
+        if action is Action.RESET:
+            self._start_episode()
+            return
         text = ls.explain(action, self._u.tolist())
         if action is Action.NO_CONTROLLER:
             self.get_logger().info(text, throttle_duration_sec=5.0)
@@ -231,7 +248,7 @@ class PlantNode(LifecycleNode):
                 return response
             self.trigger_activate()  # starts the episode
         else:
-            self._start_episode()
+            self._request_episode()
         response.success, response.message = True, (
             f"reset: step 0, position {self._initial_position.tolist()}, yaw {self._initial_yaw}"
             + (", sim time 0" if self.mode == "lockstep" else ""))
