@@ -77,3 +77,33 @@ def test_retry_bad_odometry_and_weight_change():
     loop.set_weights(np.full(12, 2.0), np.ones(4))
     c = loop.step(x, ZERO3, ZERO3, 3 * DT)  # same stamp and state, new weights: solved again
     assert c.kind == "solved" and not np.allclose(c.u, a.u)
+
+
+def test_new_episode_after_a_weight_change_starts_the_disturbance_estimate_afresh():
+    """The ROS tuner sets weights between episodes: set_weights rebuilds the solver (the loop
+    is 'fresh') but used to keep the previous episode's d̂, so an offset-free episode after it
+    differed from one flown by a new MPC with those weights."""
+    from quad_mpc_ros.core.mpc import MpcOptions
+    from quad_mpc_ros.core.weights import TRIAL_AND_ERROR
+
+    wind = np.array([1.0, -0.5, 0.0])
+
+    def loop():
+        src = SetpointTarget(20.0)
+        src.set_goal([0.0, 0.0, 0.0, 0.0])
+        return GuidanceLoop(MPC(P, options=MpcOptions(offset_free=True)), src)
+
+    def fly(lp, steps):
+        xs = [hover_state(PAPER_START)]
+        for k in range(steps):
+            xs.append(plant_step(xs[-1], lp.step(xs[-1], ZERO3, ZERO3, k * DT).u, P, P.dt, 4, wind))
+        return np.array(xs)
+
+    used = loop()
+    fly(used, 30)
+    assert np.linalg.norm(used.mpc.disturbance) > 0.5  # the wind was estimated
+    used.set_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)
+    fresh = loop()
+    fresh.set_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)
+    np.testing.assert_array_equal(fly(used, 20), fly(fresh, 20))
+    assert used.episodes == 1

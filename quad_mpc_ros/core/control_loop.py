@@ -105,6 +105,8 @@ class GuidanceLoop:
                 self.mpc.reset()
                 self.mpc.prepare()
                 self._fresh = True
+            elif self.mpc.estimator is not None:  # set_weights rebuilt the solver, kept d̂
+                self.mpc.estimator.reset()
             self.source.new_episode()
             self._applied = None
         self._latest_ns = stamp_ns
