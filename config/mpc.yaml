@@ -12,7 +12,7 @@
     # default is no target: it holds the position and yaw of the first odometry until a setpoint
     # (or this parameter) gives a goal. Delete this line for a real vehicle.
     target: [0.0, 0.0, 0.0, 0.0]
-    # offset-free tracking (issue 10, SPEC 11): a Kalman filter estimates a world-frame force
+    # offset-free tracking (SPEC 11): a Kalman filter estimates a world-frame force
     # (wind, mass error) and the MPC regulates to the steady state that cancels it, so the
     # vehicle holds its target despite model mismatch. false = the paper's method (the node's
     # default when no parameter file is given). Read-only; the estimate is on mpc/disturbance.
