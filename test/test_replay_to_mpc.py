@@ -39,8 +39,13 @@ def odom_log(tmp_path):
 
 def test_mpc_answers_replayed_odometry_like_the_offline_episode(ros, odom_log):
     path, res = odom_log
-    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "publish_path": False,
-                                             "target": [0.0, 0.0, 0.0]})
+    # Every message must be answered: a reliable, deep odometry subscription (a QoS override;
+    # the default best-effort depth 5 drops the oldest samples of a burst when the MPC falls
+    # behind, by design, which a loaded machine triggers with a 5x replay)
+    mpc = ros.start_node("mpc_node", params={
+        "use_sim_time": False, "publish_path": False, "target": [0.0, 0.0, 0.0],
+        "qos_overrides./odom.subscription.reliability": "reliable",
+        "qos_overrides./odom.subscription.depth": STEPS})
     node = ros.node("probe")
     cmds = Collector(node, WrenchStamped, "/cmd/wrench")
     ros.spin_until(cmds.connected, 20, "mpc_node's cmd/wrench", outputs(mpc))
