@@ -12,7 +12,7 @@ NOBLE_STAMP := $(NOBLE_VENV)/.installed-stamp
 COLCON_WS ?= build/colcon-ws
 COLCON_VENV ?= $(COLCON_WS)/venv
 
-.PHONY: setup test test-slow test-noble test-colcon spdx demo bench clean
+.PHONY: setup test lint test-slow test-noble test-colcon spdx demo bench clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml 
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# ruff (pyproject.toml [tool.ruff]) over the tree and mypy (pyproject.toml [tool.mypy]) over the package
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow
