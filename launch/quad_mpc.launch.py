@@ -72,6 +72,7 @@ def _launch_nodes(context, *args, **kwargs) -> list:
 
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=d, description=text) for name, (d, text) in ARGUMENTS.items()]
+        [DeclareLaunchArgument(name, default_value=d, description=text)
+         for name, (d, text) in ARGUMENTS.items()]
         + [OpaqueFunction(function=_launch_nodes)]
     )

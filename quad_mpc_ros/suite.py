@@ -7,6 +7,7 @@ then SIGTERM, then SIGKILL, each after ``stop_timeout`` s, the recorder last.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -107,7 +108,8 @@ class NodeSuite:
         log = None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{name.replace('/', '_')}.log", "w")
+            # the NodeProc owns the handle: stop() closes it after the process has ended
+            log = open(self.log_dir / f"{name.replace('/', '_')}.log", "w")  # noqa: SIM115
         proc = subprocess.Popen(
             argv, env=None if self.env is None else dict(self.env), stdin=subprocess.DEVNULL,
             stdout=log, stderr=subprocess.STDOUT if log is not None else None,
@@ -146,16 +148,12 @@ class NodeSuite:
             for n in running:
                 n.stop_requested = True
                 n.killed = n.killed or sig == signal.SIGKILL
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     n.proc.send_signal(sig)
-                except ProcessLookupError:
-                    pass
             deadline = time.monotonic() + self.stop_timeout
             for n in running:
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     n.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
 
 
 class StopFlag:
@@ -230,7 +228,8 @@ def supervise(suite: NodeSuite, duration: float | None = None, finishers: Sequen
                 break
             gone = suite.exited()
             if gone:
-                failed = [f"{n.name} {exit_description(n.returncode).replace('exit code', 'exited with code')}"
+                failed = [f"{n.name} "
+                          f"{exit_description(n.returncode).replace('exit code', 'exited with code')}"
                           for n in gone if not (n.name in finishers and n.returncode == 0)]
                 reason = "; ".join(failed) if failed else f"{gone[0].name} finished"
                 break

@@ -44,7 +44,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import pytest
 
@@ -133,7 +134,8 @@ def claim_domain_id() -> DomainClaim:
     start = (os.getpid() * 7 + next(_counter) * 13) % span
     for k in range(span):
         domain_id = DOMAIN_MIN + (start + k) % span
-        handle = open(LOCK_DIR / f"{domain_id}.lock", "a+")
+        # held open by the DomainClaim: the flock lasts as long as the handle
+        handle = open(LOCK_DIR / f"{domain_id}.lock", "a+")  # noqa: SIM115
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -188,7 +190,7 @@ class NodeProcess:
     def __init__(self, argv: Sequence[str], env: Mapping[str, str], log_path: Path, cwd: Path | None) -> None:
         self.argv = list(argv)
         self.log_path = log_path
-        self._log = open(log_path, "wb")
+        self._log = open(log_path, "wb")  # noqa: SIM115 (closed by stop(), after the process)
         self.proc = subprocess.Popen(
             self.argv, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT, cwd=cwd,
             stdin=subprocess.DEVNULL,

@@ -8,7 +8,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -32,11 +33,12 @@ def set_parameters(ros: RosTestEnv, node, target: str, values: dict[str, Any], t
     return call(ros, client, SetParameters.Request(parameters=params), timeout, "set_parameters").results
 
 
-def get_parameters(ros: RosTestEnv, node, target: str, names: list[str], timeout: float = 15.0) -> dict[str, Any]:
+def get_parameters(ros: RosTestEnv, node, target: str, names: list[str],
+                   timeout: float = 15.0) -> dict[str, Any]:
     """Values of parameters ``names`` of node ``target`` through its get_parameters service."""
     client = _client(node, GetParameters, f"{target}/get_parameters")
     res = call(ros, client, GetParameters.Request(names=names), timeout, "get_parameters")
-    return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+    return {n: parameter_value_to_python(v) for n, v in zip(names, res.values, strict=True)}
 
 
 _clients: dict[tuple[int, str], Any] = {}
@@ -71,7 +73,7 @@ class Collector:
         self.messages.clear()
         self.by_stamp.clear()
 
-    def wait(self, ros: RosTestEnv, predicate: Callable[["Collector"], bool], timeout: float = 20.0,
+    def wait(self, ros: RosTestEnv, predicate: Callable[[Collector], bool], timeout: float = 20.0,
              what: str = "messages", on_timeout: Callable[[], str] | None = None) -> None:
         """Spin until ``predicate(self)``."""
         ros.spin_until(lambda: predicate(self), timeout, what, on_timeout)

@@ -39,7 +39,7 @@ def _start(ros, args, log):
 
 @pytest.mark.ros
 def test_bringup_in_a_namespace_flies_and_stops_cleanly(ros, tmp_path):
-    log = open(tmp_path / "bringup.log", "w+")
+    log = open(tmp_path / "bringup.log", "w+")  # noqa: SIM115 (the child's output; closed at the end)
     proc = _start(ros, ["bringup", "--duration", "6", "--namespace", "uav1"], log)
     try:
         node = ros.node("probe")
@@ -72,7 +72,7 @@ def test_bringup_in_a_namespace_flies_and_stops_cleanly(ros, tmp_path):
 
 @pytest.mark.ros
 def test_bringup_sigint_stops_every_node(ros, tmp_path):
-    log = open(tmp_path / "bringup.log", "w+")
+    log = open(tmp_path / "bringup.log", "w+")  # noqa: SIM115 (the child's output; closed at the end)
     proc = _start(ros, ["bringup"], log)
     try:
         node = ros.node("probe")
@@ -233,10 +233,12 @@ def test_two_namespaced_lockstep_bringups_keep_their_own_time(ros, tmp_path):
     weights = save_weights(mine, tmp_path / "learned_weights.yaml")
     procs, logs = {}, {}
     for ns in goals:
-        logs[ns] = open(tmp_path / f"{ns}.log", "w+")
+        logs[ns] = open(tmp_path / f"{ns}.log", "w+")  # noqa: SIM115 (closed at the end)
         extra = ["--mpc-params", str(weights)] if ns == "uav2" else []
         procs[ns] = _start(ros, ["bringup", "--namespace", ns] + extra, logs[ns])
-    text = lambda: "\n".join(f"--- {ns}\n" + (tmp_path / f"{ns}.log").read_text() for ns in goals)
+    def text() -> str:
+        return "\n".join(f"--- {ns}\n" + (tmp_path / f"{ns}.log").read_text() for ns in goals)
+
     try:
         node = ros.node("fleet_probe")
         odom = {ns: Collector(node, Odometry, f"/{ns}/odom") for ns in goals}
@@ -263,7 +265,7 @@ def test_two_namespaced_lockstep_bringups_keep_their_own_time(ros, tmp_path):
         # each vehicle's time is its own and monotonic (equal stamps: a lockstep retry)
         for ns in goals:
             stamps = [common.stamp_to_ns(m.header.stamp) for m in odom[ns].messages]
-            back = sum(1 for a, b in zip(stamps, stamps[1:]) if b < a)
+            back = sum(1 for a, b in zip(stamps, stamps[1:], strict=False) if b < a)
             assert back == 0, f"{ns}: {back} backward jumps in its odometry stamps"
         # ... because each runs on its own clock topic: nothing on the global /clock
         assert node.count_publishers("/clock") == 0
@@ -344,7 +346,7 @@ def test_tuner_sigkill_then_resume_through_bringup_equals_an_uninterrupted_run(r
                metadata=summary["metadata"])
     resumed, offline = _history(out / "history.csv"), _history(off / "history.csv")
     assert len(resumed) == len(offline) == iterations
-    for a, b in zip(resumed, offline):
+    for a, b in zip(resumed, offline, strict=True):
         assert a["iteration"] == b["iteration"]
         assert float(a["cost"]) == pytest.approx(float(b["cost"]), rel=1e-6)
         assert {k: v for k, v in a.items() if k.startswith(("q_", "r_"))} == \
@@ -373,7 +375,8 @@ def test_plan_namespaced_vehicle_gets_its_clock_and_own_tune_folder(tmp_path):
     tuner = plan[-1]
     assert tuner.overrides["resume"] is True and "out_dir" not in tuner.overrides
     assert tuner_out_dir(plan) == default_tune_out("uav1") == str(Path("runs/tune_ros/uav1"))
-    assert default_tune_out("") == "runs/tune_ros" and default_tune_out("/a/b") == str(Path("runs/tune_ros/a/b"))
+    assert default_tune_out("") == "runs/tune_ros"
+    assert default_tune_out("/a/b") == str(Path("runs/tune_ros/a/b"))
     root = plan_suite(BringupOptions(tune=True, tune_out=str(tmp_path)))
     assert all("/clock:=" not in " ".join(n.argv()) for n in root)
     assert tuner_out_dir(root) == str(tmp_path)
@@ -416,7 +419,7 @@ def test_bringup_tune_with_two_vehicles_equals_offline_batch_two(ros, tmp_path):
                metadata=summary["metadata"])
     ros_rows, off_rows = _history(out / "history.csv"), _history(off / "history.csv")
     assert len(ros_rows) == len(off_rows) == iterations
-    for a, b in zip(ros_rows, off_rows):
+    for a, b in zip(ros_rows, off_rows, strict=True):
         assert float(a["cost"]) == pytest.approx(float(b["cost"]), rel=1e-6)
         assert {k: v for k, v in a.items() if k.startswith(("q_", "r_"))} == \
             {k: v for k, v in b.items() if k.startswith(("q_", "r_"))}

@@ -67,7 +67,10 @@ def test_augmented_model_and_disturbance_matrix(params):
             out = ac @ y
             out[6:9] += d / params.m
             return out
-        k1 = f(x); k2 = f(x + h / 2 * k1); k3 = f(x + h / 2 * k2); k4 = f(x + h * k3)
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(ez @ d, x, atol=1e-12)
 
@@ -75,7 +78,7 @@ def test_augmented_model_and_disturbance_matrix(params):
 def test_undetectable_model_is_reported():
     aa = np.eye(15)
     aa[:12, 12:] = 0.0  # d reaches nothing: not detectable, the DARE has no stabilising answer
-    with pytest.raises(Exception):
+    with pytest.raises(ValueError):  # scipy's LinAlgError is a ValueError
         steady_state_gain(aa, np.eye(15) * 1e-4, np.eye(12) * 1e-4)
 
 

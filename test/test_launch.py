@@ -60,7 +60,8 @@ def _launch(module, arguments: dict) -> list:
     """The Node actions ``ros2 launch ... name:=value`` would start."""
     desc = module.generate_launch_description()
     entities = desc.args[0]
-    declared = {e.args[0]: e.kwargs["default_value"] for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
+    declared = {e.args[0]: e.kwargs["default_value"] for e in entities
+                if type(e).__name__ == "DeclareLaunchArgument"}
     assert set(arguments) <= set(declared), set(arguments) - set(declared)
     context = types.SimpleNamespace(launch_configurations={**declared, **arguments})
     (opaque,) = [e for e in entities if type(e).__name__ == "OpaqueFunction"]
@@ -72,7 +73,7 @@ def _from_argv(argv: list[str]) -> dict:
     exe = argv[2].rsplit(".", 1)[1]
     ns, files, over, remaps = "", [], {}, []
     rest = argv[argv.index("--ros-args") + 1:]
-    for flag, value in zip(rest[::2], rest[1::2]):
+    for flag, value in zip(rest[::2], rest[1::2], strict=True):
         key, _, val = value.partition(":=")
         if flag == "--params-file":
             files.append(value)

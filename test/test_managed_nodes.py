@@ -249,7 +249,8 @@ def test_float_parameters_keep_their_type(ros):
     res = set_parameters(ros, node, "mpc_guidance", {"r_weights": [1, 4, 64, 4], "target": [1, 2, 3]})
     assert all(r.successful for r in res), res
     got = _raw_parameters(ros, node, "mpc_guidance", names)
-    assert got[1].type == ParameterType.PARAMETER_DOUBLE_ARRAY and list(got[1].double_array_value) == [1, 4, 64, 4]
+    assert got[1].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(got[1].double_array_value) == [1, 4, 64, 4]
     assert got[3].type == ParameterType.PARAMETER_DOUBLE_ARRAY
     (r,) = set_parameters(ros, node, "mpc_guidance", {"r_weights": "abc"})
     assert not r.successful
@@ -260,8 +261,8 @@ def test_qos_override_file_takes_effect(ros):
     mpc = ros.start_node("mpc_node", params_file=REPO / "config" / "qos_overrides.yaml",
                          params={"use_sim_time": False})
     node = ros.node("probe")
-    info = ros.spin_until(lambda: node.get_publishers_info_by_topic("/cmd/wrench"), 30, "cmd/wrench publisher",
-                          outputs(mpc))
+    info = ros.spin_until(lambda: node.get_publishers_info_by_topic("/cmd/wrench"), 30,
+                          "cmd/wrench publisher", outputs(mpc))
     assert info[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT  # default: reliable
     subs = ros.spin_until(lambda: node.get_subscriptions_info_by_topic("/odom"), 30, "odom subscription")
     assert subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
@@ -283,7 +284,8 @@ def test_rep105_world_frame_by_parameter(ros):
     """world_frame:=odom: odometry in odom gets no frame WARN, setpoints in odom are followed."""
     from geometry_msgs.msg import PoseStamped
 
-    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "world_frame": "odom", "odom_timeout": 60.0})
+    mpc = ros.start_node("mpc_node",
+                         params={"use_sim_time": False, "world_frame": "odom", "odom_timeout": 60.0})
     node = ros.node("driver")
     odom = node.create_publisher(Odometry, "odom", common.CONTROL_QOS)
     setpoint = node.create_publisher(PoseStamped, "setpoint", common.MONITOR_QOS)
@@ -299,7 +301,7 @@ def test_rep105_world_frame_by_parameter(ros):
     for k in range(1, 200):  # setpoints travel on another topic: until the goal shows up
         odom.publish(common.state_to_odometry(x, common.ns_to_stamp(k * DT_NS), "odom"))
         try:  # best effort on the node's side: a lost message is simply followed by the next
-            status.wait(ros, lambda c: k * DT_NS in c.by_stamp, 1.0, "status")
+            status.wait(ros, lambda c, k=k: k * DT_NS in c.by_stamp, 1.0, "status")
         except AssertionError:
             continue
         v = _values(status.by_stamp[k * DT_NS])

@@ -153,7 +153,7 @@ def test_bad_trajectories_are_rejected_with_the_reason(ros):
             ns = k[0] * DT_NS
             odom.publish(common.state_to_odometry(x, common.ns_to_stamp(ns)))
             try:
-                status.wait(ros, lambda c: ns in c.by_stamp and ns in cmd.by_stamp, 1.0, "status")
+                status.wait(ros, lambda c, ns=ns: ns in c.by_stamp and ns in cmd.by_stamp, 1.0, "status")
             except AssertionError:
                 continue
             u = common.wrench_to_u(cmd.by_stamp[ns], P.l)
@@ -219,7 +219,8 @@ def test_offset_free_in_wind_equals_offline_and_publishes_the_disturbance(ros):
     assert np.linalg.norm(states[-1, 0:3]) < 0.05 < paper.final_position_error  # wind: paper mode is off
     dist.wait(ros, lambda c: all(k * DT_NS in c.by_stamp for k in range(STEPS)), 10, "disturbance per step",
               outputs(mpc))
-    d = np.array([[m.vector.x, m.vector.y, m.vector.z] for m in (dist.by_stamp[k * DT_NS] for k in range(STEPS))])
+    d = np.array([[m.vector.x, m.vector.y, m.vector.z]
+                  for m in (dist.by_stamp[k * DT_NS] for k in range(STEPS))])
     np.testing.assert_allclose(d, offline.disturbances, atol=1e-8)  # stamped like the odometry it answers
     np.testing.assert_allclose(d[-1], wind, rtol=0.05)  # converged to the true force
     assert dist.by_stamp[0].header.frame_id == "world"

@@ -19,7 +19,8 @@ from quad_mpc_ros.nodes.cli_help import exit_on_help, wants_help
 @pytest.mark.parametrize("flag", ["--help", "-h"])
 def test_help_prints_usage_and_starts_nothing(executable, needle, flag, tmp_path):
     out = tmp_path / "would_be_written.mcap"
-    argv = node_command(executable) + [flag, "--ros-args", "-p", f"output:={out}", "-p", f"out_dir:={tmp_path / 't'}"]
+    argv = node_command(executable) + [flag, "--ros-args", "-p", f"output:={out}",
+                                       "-p", f"out_dir:={tmp_path / 't'}"]
     res = subprocess.run(argv, capture_output=True, text=True, timeout=60, cwd=tmp_path,
                          stdin=subprocess.DEVNULL)
     assert res.returncode == 0, res.stderr

@@ -139,7 +139,8 @@ def test_loop_following_a_trajectory_equals_the_offline_episode_with_the_same_re
     xs = _fly(GuidanceLoop(MPC(P), src), x0, steps)
 
     def reference(start, dt, n):
-        return sample_points(pts.times, pts.positions, pts.yaws, start, dt, n, pts.velocities, pts.accelerations)
+        return sample_points(pts.times, pts.positions, pts.yaws, start, dt, n, pts.velocities,
+                             pts.accelerations)
 
     def target(t):
         return np.interp(min(t, pts.times[-1]), pts.times, pts.positions[:, 0]), \

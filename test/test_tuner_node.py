@@ -81,9 +81,10 @@ def test_tuning_through_ros_equals_offline_and_applies_weights(graph, tmp_path):
     ros_rows, off_rows = _rows(out / HISTORY_FILE), _rows(off / HISTORY_FILE)
     assert len(ros_rows) == len(off_rows) == 3
     assert list(ros_rows[0]) == list(off_rows[0])
-    for a, b in zip(ros_rows, off_rows):
+    for a, b in zip(ros_rows, off_rows, strict=True):
         assert float(a["cost"]) == pytest.approx(float(b["cost"]), rel=1e-6)
-        assert {k: a[k] for k in a if k.startswith(("q_", "r_"))} == {k: b[k] for k in b if k.startswith(("q_", "r_"))}
+        weights = ("q_", "r_")
+        assert {k: a[k] for k in a if k.startswith(weights)} == {k: b[k] for k in b if k.startswith(weights)}
     # probabilities agree to rounding (costs differ by ~1e-15 relative: the MPC sees the state
     # through the quaternion round trip); the learned set is their argmax, which exact ties
     # (equal rewards) can tip either way, so its cost is compared only when the sets agree

@@ -57,7 +57,7 @@ class Reference:
         return np.append(self.positions[k], self.yaw[k])
 
     @classmethod
-    def constant(cls, target: np.ndarray, horizon: int) -> "Reference":
+    def constant(cls, target: np.ndarray, horizon: int) -> Reference:
         """A fixed (3,)/(4,) target held for the N + 1 = horizon + 1 entries."""
         t = np.asarray(target, dtype=float)
         if t.shape == (3,):

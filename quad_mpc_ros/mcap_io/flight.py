@@ -11,6 +11,7 @@ episode's first odometry. A stamp going back starts a new episode
 from __future__ import annotations
 
 import ast
+import contextlib
 
 import numpy as np
 
@@ -81,10 +82,8 @@ def read_flight(reader, namespace: str = "", episode: int = -1) -> dict:
             if np.isfinite(sc):
                 stat.append((msg.log_time, _stamp(m.header), sc))
             if "target" in kv:
-                try:
+                with contextlib.suppress(ValueError, SyntaxError):
                     tgt.append((msg.log_time, _stamp(m.header), list(ast.literal_eval(kv["target"]))[:3]))
-                except (ValueError, SyntaxError):
-                    pass
         elif msg.topic == pert:
             data = np.asarray(m.data, dtype=float)
             if data.size >= 4 and t_odom:
@@ -135,7 +134,8 @@ def read_flight(reader, namespace: str = "", episode: int = -1) -> dict:
 
 def tracking_errors(flight: dict) -> np.ndarray:
     """e(t) = ||xi(t) - xi_target(t)|| (m), (T,), of a :func:`read_flight` result."""
-    return np.array([position_error(p, t) for p, t in zip(flight["positions"], flight["targets"])])
+    pairs = zip(flight["positions"], flight["targets"], strict=False)
+    return np.array([position_error(p, t) for p, t in pairs])
 
 
 def flight_cost(flight: dict) -> float:

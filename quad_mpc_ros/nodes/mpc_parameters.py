@@ -62,7 +62,8 @@ def declare(node) -> MpcNodeConfig:
     d(node, "r_weights", PAPER_LEARNED.r.tolist(), "R_i diagonal (4)", read_only=False)
     vehicle = common.vehicle_parameters(node, horizon=True)
     solver = common.as_choice(d(node, "solver", "daqp", "QP back-end"), "solver", SOLVERS)
-    disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization", DISCRETIZATIONS)
+    disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization",
+                            DISCRETIZATIONS)
     options = mpc_options(node, solver, disc)
     val = {k: common.as_float(d(node, k, v, doc), k, positive=True) for k, (v, doc) in _POSITIVE.items()}
     publish = {k: bool(d(node, f"publish_{k}", True, f"publish mpc/{k} (only built while subscribed)"))
@@ -129,7 +130,8 @@ def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResul
             r = common.as_float_list(new.get("r_weights", node.get_parameter("r_weights").value), "r_weights")
             if loop is not None:
                 loop.set_weights(q, r)
-                node.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}", throttle_duration_sec=2.0)
+                node.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}",
+                                       throttle_duration_sec=2.0)
             else:
                 validate_weights(q, r)
     except (ValueError, np.linalg.LinAlgError) as exc:
@@ -144,5 +146,6 @@ def describe(loop: GuidanceLoop, cfg: MpcNodeConfig) -> str:
     """One log line about a configured loop."""
     mpc, goal = loop.mpc, loop.source.goal
     return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, "
-            f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, q={mpc.q.tolist()}, "
+            f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, "
+            f"q={mpc.q.tolist()}, "
             f"r={mpc.r.tolist()}, goal {'none: hold on start' if goal is None else goal.tolist()}")

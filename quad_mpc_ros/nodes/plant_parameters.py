@@ -71,6 +71,7 @@ def initial_pose(node, overrides: dict | None = None) -> tuple[np.ndarray, float
 def describe(cfg: PlantConfig, position: np.ndarray, yaw: float) -> str:
     """One log line about the configured plant."""
     ls = cfg.lockstep
-    return (f"{cfg.mode} plant: dt {cfg.vehicle.dt} s, {cfg.substeps} RK4 sub-steps, start {position.tolist()} "
+    return (f"{cfg.mode} plant: dt {cfg.vehicle.dt} s, {cfg.substeps} RK4 sub-steps, "
+            f"start {position.tolist()} "
             f"yaw {yaw}, command timeout {cfg.command_timeout} s"
             + (f", {ls.max_retries} retries, max_steps {ls.max_steps}" if cfg.mode == "lockstep" else ""))

@@ -103,7 +103,8 @@ class RosEpisodeEvaluator:
         params = [Parameter(k, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v]) for k, v in values.items()]
         req = SetParameters.Request(parameters=[p.to_parameter_msg() for p in params])
         res = self._call(self.param_client, req, "MPC set_parameters")
-        bad = [f"{p.name}: {r_.reason}" for p, r_ in zip(params, res.results) if not r_.successful]
+        answers = zip(params, res.results, strict=False)  # a short answer is reported below
+        bad = [f"{p.name}: {r_.reason}" for p, r_ in answers if not r_.successful]
         if bad or len(res.results) != len(params):
             raise ValueError(f"the MPC rejected the weights q={list(q)}, r={list(r)}: {bad}")
 

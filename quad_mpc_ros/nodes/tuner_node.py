@@ -77,7 +77,8 @@ class TunerNode(Node):
         self.resume = bool(d(self, "resume", False, "continue the run in out_dir"))
         self.overwrite = bool(d(self, "overwrite", False, "start afresh over a run in out_dir"))
         self.plots = bool(d(self, "plots", True, "write the figures of quad-mpc tune"))
-        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout", positive=True)
+        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout",
+                                          positive=True)
         self.episode_timeout = c.as_float(d(self, "episode_timeout", 60.0, "wall s"), "episode_timeout",
                                           positive=True)
         self.max_attempts = c.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
@@ -98,8 +99,8 @@ class TunerNode(Node):
         self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
         self.vehicles = [str(v) for v in self.declare_parameter(
             "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
-        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"), "batch", 0) \
-            or max(1, len(self.vehicles))
+        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"),
+                              "batch", 0) or max(1, len(self.vehicles))
 
         self.done: Future | None = Future() if self.shutdown_on_finish else None
         self.state = "idle"  # idle | running | stopping | finished | stopped | failed
@@ -122,7 +123,8 @@ class TunerNode(Node):
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} iterations "
             f"of {self.episode_steps} steps, batch {self.batch}, MPC "
             f"{', '.join(sn(self, e.param_client) for e in fleet)}, plant "
-            f"{', '.join(sn(self, e.reset_client) for e in fleet)}" + ("" if self.autostart else "; waiting for fala/start"))
+            f"{', '.join(sn(self, e.reset_client) for e in fleet)}"
+            + ("" if self.autostart else "; waiting for fala/start"))
         if self.autostart:
             self._start()
 
@@ -207,12 +209,12 @@ class TunerNode(Node):
         """Log the summary, write the figures, apply the final weights."""
         s, times = self.summary or {}, self._evaluate.wall_times
         per = sum(times) / len(times) if times else float("nan")
+        per_vehicle = zip(self.vehicles, self._evaluate.evaluators, strict=False)
         self.get_logger().info(
             f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, best "
             f"cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, {per:.3f} s per episode "
             f"through ROS; files in {self.out_dir}" + ("; episodes per vehicle: " + ", ".join(
-                f"{v} {len(e.wall_times)}" for v, e in zip(self.vehicles, self._evaluate.evaluators))
-                if self.vehicles else ""))
+                f"{v} {len(e.wall_times)}" for v, e in per_vehicle) if self.vehicles else ""))
         if self.plots:
             from ..plots_tuning import plot_cost, plot_fig2
 
@@ -225,7 +227,8 @@ class TunerNode(Node):
             except EvaluationFailed as exc:
                 self.get_logger().error(f"could not apply the final weights to the MPC: {exc}")
                 return
-            self.get_logger().info(f"applied {self.apply_weights} weights q={w[0].tolist()}, r={w[1].tolist()}")
+            self.get_logger().info(
+                f"applied {self.apply_weights} weights q={w[0].tolist()}, r={w[1].tolist()}")
 
     def final_weights(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The weights ``apply_weights`` selects from the summary (None for ``none``)."""
