@@ -38,6 +38,7 @@ import numpy as np
 from . import plots
 from .core.atomic import atomic_write_text
 from .core.episode import EpisodeResult, run_episode
+from .core.errors import ConfigError
 from .core.mpc import MpcOptions
 from .core.scenarios import Scenario, ScenarioBatchEvaluator, load_suite, paper_scenario
 from .core.weights import PAPER_LEARNED, TRIAL_AND_ERROR, WeightSet
@@ -181,6 +182,9 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     sc = _example("paper-windy", steps)
     runs = {mode: _fly(PAPER_LEARNED, sc, of) for mode, of in MODES.items()}
     wind = sc.wind.function(sc.seed)
+    d_hat = runs["offset-free"].disturbances
+    if wind is None or d_hat is None:  # paper-windy has wind; run_episode records d̂
+        raise ConfigError("the paper-windy example must have wind and record the disturbances")
     t = runs["offset-free"].time
     true_force = np.array([wind(k * 0.1) for k in range(len(t) - 1)])
     plt = plots._pyplot()
@@ -191,7 +195,6 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     ax_e.set_ylabel("position error e (m)")
     ax_e.set_title("paper-learned weights in wind (paper-windy: 0.8, -0.5 N + gusts)")
     ax_e.legend(fontsize=8)
-    d_hat = runs["offset-free"].disturbances
     for i, axis in enumerate("xyz"):
         (line,) = ax_d.plot(t[:-1], true_force[:, i], lw=0.8, label=f"true F_{axis}")
         ax_d.plot(t[:-1], d_hat[:, i], "--", color=line.get_color(), label=f"d̂_{axis}")
@@ -267,7 +270,7 @@ def tuners_figure(out: Path, settings: FigureSettings) -> dict[str, Any]:
     results = [run_tuner(n, evaluator, settings.tuner_budget, s)
                for n in names for s in range(settings.tuner_seeds)]
     plot_traces(results, out / TUNERS)
-    rows = {}
+    rows: dict[str, dict[str, Any]] = {}
     for row in summarise(results):
         rows[row["tuner"]] = {k: {"mean": _round(v["mean"], 6), "sd": _round(v["sd"], 6)}
                               for k, v in row.items() if k.startswith("best_at_")}

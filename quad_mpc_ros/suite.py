@@ -137,7 +137,7 @@ class NodeSuite:
                 n.proc.wait()
             if n.log is not None:
                 n.log.close()
-        return {n.name: n.returncode for n in self.nodes}
+        return {n.name: n.proc.wait() for n in self.nodes}  # all ended: wait() is their exit code
 
     def _stop_group(self, nodes: list) -> None:
         """SIGINT, then SIGTERM, then SIGKILL to ``nodes``, each followed by stop_timeout s."""

@@ -22,9 +22,10 @@ def read_package_xml_version(path: Path) -> str:
         ValueError: the file has no non-empty ``<version>`` element.
     """
     element = ElementTree.parse(path).getroot().find("version")
-    if element is None or not (element.text or "").strip():
+    text = "" if element is None else (element.text or "").strip()
+    if not text:
         raise ValueError(f"{path}: no <version> element")
-    return element.text.strip()
+    return text
 
 
 @functools.lru_cache(maxsize=1)

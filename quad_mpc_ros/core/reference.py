@@ -37,8 +37,9 @@ class Reference:
             raise ValidationError(f"reference positions must have shape (N+1, 3), N >= 1, "
                                   f"got {pos.shape}")
         n1 = pos.shape[0]
-        arrays = {"positions": finite_array(pos, (n1, 3), "reference positions"),
-                  "yaw": finite_array(self.yaw, (n1,), "reference yaw")}
+        arrays: dict[str, np.ndarray | None] = {
+            "positions": finite_array(pos, (n1, 3), "reference positions"),
+            "yaw": finite_array(self.yaw, (n1,), "reference yaw")}
         for name in ("velocities", "accelerations"):
             v = getattr(self, name)
             arrays[name] = None if v is None else finite_array(v, (n1, 3), f"reference {name}")
@@ -113,7 +114,7 @@ def sample_points(
 
     pos = np.column_stack([interp(p[:, i]) for i in range(3)])
     held = ts >= t[-1]
-    out = {}
+    out: dict[str, np.ndarray | None] = {}
     for name, arr in (("velocities", v), ("accelerations", a)):
         if arr is None:
             out[name] = None

@@ -30,9 +30,9 @@ def episode_cost(errors: Sequence[float] | np.ndarray) -> float:
 
 
 def is_new_episode(previous_stamp_ns: float | None, stamp_ns: float) -> bool:
-    """Whether a message stamped ``stamp_ns`` (ns, or any one unit for both) starts a new episode after one stamped
-    ``previous_stamp_ns`` (None: nothing seen yet, which is not a new episode): time going
-    backwards means the plant was reset."""
+    """Whether a message stamped ``stamp_ns`` (ns, or any one unit for both) starts a new
+    episode after one stamped ``previous_stamp_ns`` (None: nothing seen yet, which is not a new
+    episode): time going backwards means the plant was reset."""
     return previous_stamp_ns is not None and stamp_ns < previous_stamp_ns
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from typing import Any
 
 import numpy as np
@@ -19,9 +20,13 @@ def integer(value: Any, name: str, minimum: int | None = None) -> int:
     numbers, and values below ``minimum``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValidationError(f"{name} must be an integer, got {value!r}")
-    if not math.isfinite(float(value)) or int(value) != value:
-        raise ValidationError(f"{name} must be an integer, got {value!r}")
-    out = int(value)
+    if isinstance(value, numbers.Integral):
+        out = operator.index(value)  # exact, however large
+    else:
+        real = float(value)
+        if not (math.isfinite(real) and real.is_integer()):
+            raise ValidationError(f"{name} must be an integer, got {value!r}")
+        out = int(real)
     if minimum is not None and out < minimum:
         raise ValidationError(f"{name} must be >= {minimum}, got {value!r}")
     return out

@@ -7,6 +7,7 @@ are read at each ``configure`` (:func:`build_loop`), since they can change in be
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -119,6 +120,12 @@ def build_loop(node, cfg: MpcNodeConfig) -> GuidanceLoop:
     return GuidanceLoop(mpc, source, cfg.odom_limits)
 
 
+def guidance_target(loop: GuidanceLoop) -> GuidanceTarget:
+    """The target source of a loop made by :func:`build_loop` (a GuidanceTarget: goals and
+    trajectories; GuidanceLoop itself only needs the TargetSource Protocol)."""
+    return cast(GuidanceTarget, loop.source)
+
+
 def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResult:
     """Validate changes of ``q_weights`` / ``r_weights`` / ``target``; one MPC build for a valid
     weight change (else the old weights stay and the reason is returned)."""
@@ -138,13 +145,13 @@ def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResul
         node.get_logger().warn(f"parameter change {sorted(new)} rejected: {exc}")
         return SetParametersResult(successful=False, reason=f"rejected: {exc}")
     if target is not None and loop is not None:
-        loop.source.set_goal(target)
+        guidance_target(loop).set_goal(target)
     return SetParametersResult(successful=True)
 
 
 def describe(loop: GuidanceLoop, cfg: MpcNodeConfig) -> str:
     """One log line about a configured loop."""
-    mpc, goal = loop.mpc, loop.source.goal
+    mpc, goal = loop.mpc, guidance_target(loop).goal
     return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, "
             f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, "
             f"q={mpc.q.tolist()}, "

@@ -127,7 +127,7 @@ class RecorderNode(Node):
             plan = plan_topic(self._sub_policy.get(topic), offers)
             if plan.action == "subscribe":
                 self._subscribe(topic, types, infos, offers, plan.policy)
-            elif plan.action == "resubscribe":
+            elif plan.action == "resubscribe" and plan.policy is not None:  # resubscribe has one
                 self._resubscribe(topic, plan.policy)
 
     def _subscribe(self, topic: str, types: list[str], infos: list, offers: list, policy) -> None:

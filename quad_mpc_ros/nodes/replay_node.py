@@ -199,6 +199,8 @@ class ReplayNode(Node):
         self.published += 1
 
     def _publish_clock(self, ns: int) -> None:
+        if self._clock_pub is None:  # replaying without /clock (callers check this too)
+            return
         clock = self._clock_type()
         clock.clock.sec, clock.clock.nanosec = divmod(int(ns), 1_000_000_000)
         self._clock_pub.publish(clock)

@@ -46,7 +46,9 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from .. import names
-from ..core.fala import FalaConfig
+from ..core.episode import PAPER_STEPS
+from ..core.errors import CheckpointError
+from ..core.fala import REINFORCEMENTS, FalaConfig
 from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, load_checkpoint, run_tuning
 from ..core.weights import choose_final_weights
 from ..suite_plan import default_tune_out
@@ -65,42 +67,9 @@ class TunerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        d, c = common.declare, common
-        self.out_dir = str(d(self, "out_dir", "", "output directory ('': per namespace)")) \
-            or default_tune_out(self.get_namespace())
-        self.seed = c.as_int(d(self, "seed", 0, "random seed"), "seed", 0)
-        self.max_iterations = c.as_int(d(self, "max_iterations", DEFAULT_MAX_ITERATIONS, "limit"),
-                                       "max_iterations", 0)
-        self.episode_steps = c.as_int(d(self, "episode_steps", 150, "Nt"), "episode_steps", 1)
-        self.target = c.as_float_list(d(self, "target", [0.0, 0.0, 0.0], "target (m)"), "target", (3,))
-        self.autostart = bool(d(self, "autostart", True, "start tuning at once"))
-        self.resume = bool(d(self, "resume", False, "continue the run in out_dir"))
-        self.overwrite = bool(d(self, "overwrite", False, "start afresh over a run in out_dir"))
-        self.plots = bool(d(self, "plots", True, "write the figures of quad-mpc tune"))
-        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout",
-                                          positive=True)
-        self.episode_timeout = c.as_float(d(self, "episode_timeout", 60.0, "wall s"), "episode_timeout",
-                                          positive=True)
-        self.max_attempts = c.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
-        try:
-            self.config = FalaConfig(
-                learning_rate=c.as_float(d(self, "learning_rate", 0.01, "lambda"), "learning_rate"),
-                reward_bound=c.as_float(d(self, "reward_bound", 20.0, "Rb"), "reward_bound"),
-                convergence_threshold=c.as_float(d(self, "convergence_threshold", 0.95, "p"),
-                                                 "convergence_threshold"),
-                reinforcement=c.as_choice(d(self, "reinforcement", "paper", "eq. 15 variant"),
-                                          "reinforcement", ("paper", "spec")),
-            )
-        except ValueError as exc:
-            raise c.ConfigError(str(exc)) from None
-        mpc_node = str(d(self, "mpc_node", names.MPC_NODE, "name of the MPC node"))
-        self.apply_weights = c.as_choice(d(self, "apply_weights", "best", "weights set at the end"),
-                                         "apply_weights", APPLY_CHOICES)
-        self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
-        self.vehicles = [str(v) for v in self.declare_parameter(
-            "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
-        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"),
-                              "batch", 0) or max(1, len(self.vehicles))
+        self._declare_run_parameters()
+        self.config = self._declare_fala_config()
+        mpc_node = self._declare_fleet_parameters()
 
         self.done: Future | None = Future() if self.shutdown_on_finish else None
         self.state = "idle"  # idle | running | stopping | finished | stopped | failed
@@ -118,6 +87,61 @@ class TunerNode(Node):
         self._prob_pub = self.create_publisher(Float64MultiArray, names.FALA_PROBABILITIES, LATCHED_QOS)
         self.create_service(Trigger, names.FALA_START, self._on_start)
         self.create_service(Trigger, names.FALA_STOP, self._on_stop)
+        self._log_configuration()
+        if self.autostart:
+            self._start()
+
+    # -- parameters (declared in this order) ----------------------------------------------
+    def _declare_run_parameters(self) -> None:
+        """out_dir ... max_attempts: the run and each episode. Raises common.ConfigError."""
+        d, c = common.declare, common
+        self.out_dir = str(d(self, "out_dir", "", "output directory ('': per namespace)")) \
+            or default_tune_out(self.get_namespace())
+        self.seed = c.as_int(d(self, "seed", 0, "random seed"), "seed", 0)
+        self.max_iterations = c.as_int(d(self, "max_iterations", DEFAULT_MAX_ITERATIONS, "limit"),
+                                       "max_iterations", 0)
+        self.episode_steps = c.as_int(d(self, "episode_steps", PAPER_STEPS, "Nt"), "episode_steps", 1)
+        self.target = c.as_float_list(d(self, "target", [0.0, 0.0, 0.0], "target (m)"), "target", (3,))
+        self.autostart = bool(d(self, "autostart", True, "start tuning at once"))
+        self.resume = bool(d(self, "resume", False, "continue the run in out_dir"))
+        self.overwrite = bool(d(self, "overwrite", False, "start afresh over a run in out_dir"))
+        self.plots = bool(d(self, "plots", True, "write the figures of quad-mpc tune"))
+        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout",
+                                          positive=True)
+        self.episode_timeout = c.as_float(d(self, "episode_timeout", 60.0, "wall s"), "episode_timeout",
+                                          positive=True)
+        self.max_attempts = c.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
+
+    def _declare_fala_config(self) -> FalaConfig:
+        """learning_rate ... reinforcement as a FalaConfig. Raises common.ConfigError."""
+        d, c = common.declare, common
+        try:
+            return FalaConfig(
+                learning_rate=c.as_float(d(self, "learning_rate", 0.01, "lambda"), "learning_rate"),
+                reward_bound=c.as_float(d(self, "reward_bound", 20.0, "Rb"), "reward_bound"),
+                convergence_threshold=c.as_float(d(self, "convergence_threshold", 0.95, "p"),
+                                                 "convergence_threshold"),
+                reinforcement=c.as_choice(d(self, "reinforcement", "paper", "eq. 15 variant"),
+                                          "reinforcement", REINFORCEMENTS),
+            )
+        except ValueError as exc:
+            raise c.ConfigError(str(exc)) from None
+
+    def _declare_fleet_parameters(self) -> str:
+        """mpc_node ... batch: the vehicles flown and the end; returns the MPC node's name.
+        Raises common.ConfigError."""
+        d, c = common.declare, common
+        mpc_node = str(d(self, "mpc_node", names.MPC_NODE, "name of the MPC node"))
+        self.apply_weights = c.as_choice(d(self, "apply_weights", "best", "weights set at the end"),
+                                         "apply_weights", APPLY_CHOICES)
+        self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
+        self.vehicles = [str(v) for v in self.declare_parameter(
+            "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
+        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"),
+                              "batch", 0) or max(1, len(self.vehicles))
+        return mpc_node
+
+    def _log_configuration(self) -> None:
         sn, fleet = service_call.service_name, self._evaluate.evaluators
         self.get_logger().info(
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} iterations "
@@ -125,8 +149,6 @@ class TunerNode(Node):
             f"{', '.join(sn(self, e.param_client) for e in fleet)}, plant "
             f"{', '.join(sn(self, e.reset_client) for e in fleet)}"
             + ("" if self.autostart else "; waiting for fala/start"))
-        if self.autostart:
-            self._start()
 
     # -- services ---------------------------------------------------------------
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -171,7 +193,7 @@ class TunerNode(Node):
             except TuningStopped:
                 if self._closing.is_set() or not self.context.ok():
                     raise
-                done = int(load_checkpoint(self.out_dir)["iteration"])
+                done = self._checkpoint_iterations()
                 self.get_logger().info(f"stopped after {done} iterations; completing the files")
                 self._stop_requested.clear()
                 self.summary = self._run(True, done)
@@ -193,6 +215,13 @@ class TunerNode(Node):
                 log().error(f"tuning failed: {what}")
         if self.done is not None and not self._closing.is_set():
             self.done.set_result(code)
+
+    def _checkpoint_iterations(self) -> int:
+        """Iterations in the run's checkpoint; CheckpointError if there is none."""
+        ckpt = load_checkpoint(self.out_dir)
+        if ckpt is None:
+            raise CheckpointError(f"no checkpoint in {self.out_dir} to complete the files from")
+        return int(ckpt["iteration"])
 
     def _stopping(self) -> bool:
         return self._stop_requested.is_set() or self._closing.is_set() or not self.context.ok()
