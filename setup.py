@@ -80,12 +80,13 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "quad-mpc = quad_mpc_ros.cli:main",
-            "plant_node = quad_mpc_ros.nodes.plant_node:main",
-            "mpc_node = quad_mpc_ros.nodes.mpc_node:main",
-            "tuner_node = quad_mpc_ros.nodes.tuner_node:main",
-            "recorder_node = quad_mpc_ros.nodes.recorder_node:main",
-            "replay_node = quad_mpc_ros.nodes.replay_node:main",
+            # entry_points.py: explicit process set-up (BLAS threads), then the module's main
+            "quad-mpc = quad_mpc_ros.entry_points:quad_mpc",
+            "plant_node = quad_mpc_ros.entry_points:plant_node",
+            "mpc_node = quad_mpc_ros.entry_points:mpc_node",
+            "tuner_node = quad_mpc_ros.entry_points:tuner_node",
+            "recorder_node = quad_mpc_ros.entry_points:recorder_node",
+            "replay_node = quad_mpc_ros.entry_points:replay_node",
         ],
     },
 )

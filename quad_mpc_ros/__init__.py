@@ -1,9 +1,9 @@
 """quad_mpc_ros: learned-weight dual-mode MPC guidance for a quadcopter (ROS 2 Jazzy).
 
 ``quad_mpc_ros.core`` is the ROS-free numerics; ``quad_mpc_ros.nodes`` are the rclpy adapters.
+Importing the package has no side effect; the programs' process set-up (single-threaded BLAS)
+is an explicit call of their entry points (``quad_mpc_ros.entry_points``).
 """
-
-import os
 
 
 def __getattr__(name: str) -> str:
@@ -14,9 +14,3 @@ def __getattr__(name: str) -> str:
         return package_version()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-
-# The matrices here are small (at most 360 x 120): OpenBLAS's thread pool makes their products
-# several times slower, much more so on a loaded machine (bench: episode 3.3x, MPC set-up 7.9x).
-# Single-threaded BLAS unless the user chose otherwise; effective only when this package is
-# imported before numpy (console scripts and nodes do; a notebook can export it first).
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -1,6 +1,7 @@
 """Shared fixtures for the quad_mpc_ros test suite."""
 from __future__ import annotations
 
+import blas_setup  # noqa: F401  (first: single-threaded BLAS before numpy, as the programs run)
 import numpy as np
 import pytest
 
