@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
+from .plotting import paper, pyplot, save
 from .core.atomic import atomic_write_text
 from .core.episode import EpisodeResult, run_episode
 from .core.errors import ConfigError
@@ -151,12 +151,12 @@ def paper_figures(out: Path) -> dict[str, Any]:
     runs = {ws.name: run_episode(ws.q, ws.r) for ws in (TRIAL_AND_ERROR, PAPER_LEARNED)}
     res = runs[PAPER_LEARNED.name]
     t = res.time
-    plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / FIG3)
-    plots.plot_stage_cost(t[:-1], res.stage_costs, out / FIG4)
-    plots.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / FIG6)
+    paper.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / FIG3)
+    paper.plot_stage_cost(t[:-1], res.stage_costs, out / FIG4)
+    paper.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / FIG6)
     labels = {TRIAL_AND_ERROR.name: "trial-and-error (eq. 21)",
               PAPER_LEARNED.name: "paper-learned (eq. 20)"}
-    plots.plot_accumulated_error(
+    paper.plot_accumulated_error(
         {labels[n]: (r.time[1:], r.tracking_error) for n, r in runs.items()}, out / FIG5)
     return {"scenario": "paper", "steps": res.steps,
             "weights": {n: _episode_numbers(r) for n, r in runs.items()}}
@@ -165,7 +165,7 @@ def paper_figures(out: Path) -> dict[str, Any]:
 def fala_figure(out: Path, max_iterations: int, seed: int = 0) -> dict[str, Any]:
     """Fig. 2 from a FALA run on the paper scenario (run in a temporary directory)."""
     from .core.tuning import run_tuning
-    from .plots_tuning import plot_fig2
+    from .plotting.tuning import plot_fig2
 
     with tempfile.TemporaryDirectory(prefix="quad-mpc-figures-") as tmp:
         summary = run_tuning(tmp, seed=seed, max_iterations=max_iterations)
@@ -187,7 +187,7 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
         raise ConfigError("the paper-windy example must have wind and record the disturbances")
     t = runs["offset-free"].time
     true_force = np.array([wind(k * 0.1) for k in range(len(t) - 1)])
-    plt = plots._pyplot()
+    plt = pyplot()
     fig, (ax_e, ax_d) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for mode, res in runs.items():
         ax_e.plot(res.time[1:], res.tracking_error, label=mode)
@@ -203,7 +203,7 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     ax_d.legend(ncol=3, fontsize=8)
     for ax in (ax_e, ax_d):
         ax.grid(True, alpha=0.3)
-    plots._save(fig, out / WIND)
+    save(fig, out / WIND)
     last = slice(-50, None)  # the last 5 s
     return {"scenario": "paper-windy", "weights": PAPER_LEARNED.name, "steps": steps,
             "modes": {mode: {**_episode_numbers(res),
@@ -218,7 +218,7 @@ def circle_figure(out: Path, steps: int) -> dict[str, Any]:
     """xy path against the reference on the ``circle`` example, both modes."""
     sc = _example("circle", steps)
     runs = {mode: _fly(PAPER_LEARNED, sc, of) for mode, of in MODES.items()}
-    plt = plots._pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5))
     ref = runs["offset-free"].targets
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
@@ -230,7 +230,7 @@ def circle_figure(out: Path, steps: int) -> dict[str, Any]:
     ax.set_title(f"circle r = {sc.target.radius} m, period {sc.target.period} s")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    plots._save(fig, out / CIRCLE)
+    save(fig, out / CIRCLE)
     tail = slice(-100, None)  # the last 10 s
     return {"scenario": "circle", "weights": PAPER_LEARNED.name, "steps": steps,
             "radius_m": sc.target.radius, "period_s": sc.target.period,

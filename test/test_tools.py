@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_mpc_ros.plots import _pyplot, labelled_boxplot
+from quad_mpc_ros.plotting import labelled_boxplot, pyplot
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -49,7 +49,7 @@ def test_noble_constraints_cover_noble_versions_and_differ_from_the_defaults():
 
 
 def test_labelled_boxplot_labels_every_box():
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots()
     try:
         labelled_boxplot(ax, [[1.0, 2.0, 3.0], [2.0, 5.0], [0.5]], ["a", "b", "c"])

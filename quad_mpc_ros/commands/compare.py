@@ -113,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "compare.json", json.dumps(doc, indent=2) + "\n")
     atomic_write_text(out / "compare.md", markdown_table(rows, args.steps))
     if not args.no_plots:
-        from ..plots import plot_accumulated_error
-        from ..plots_tuning import FIG5_FILE
+        from ..plotting.paper import plot_accumulated_error
+        from ..plotting.tuning import FIG5_FILE
 
         plot_accumulated_error({label: (t, e) for label, t, e in curves}, out / FIG5_FILE)
     print(markdown_table(rows, args.steps))

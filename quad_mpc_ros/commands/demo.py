@@ -274,12 +274,12 @@ def run(args: argparse.Namespace) -> int:
         "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
     }
     if not args.no_plots:
-        from .. import plots
+        from ..plotting import paper
 
-        plots.plot_positions(times, states[:, 0:3], np.zeros((len(times), 3)), out / "fig3_position.png")
-        plots.plot_stage_cost(times[:-1], stage, out / "fig4_stage_cost.png")
-        plots.plot_perturbations(times[:-1], g0, out / "fig6_perturbations.png")
-        plots.plot_accumulated_error(
+        paper.plot_positions(times, states[:, 0:3], np.zeros((len(times), 3)), out / "fig3_position.png")
+        paper.plot_stage_cost(times[:-1], stage, out / "fig4_stage_cost.png")
+        paper.plot_perturbations(times[:-1], g0, out / "fig6_perturbations.png")
+        paper.plot_accumulated_error(
             {f"{ws.name} (ROS)": (times[1:], err),
              f"{TRIAL_AND_ERROR.name} (offline)": (trial.time[1:], trial.tracking_error)},
             out / "fig5_accumulated_error.png",

@@ -34,7 +34,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import plots
+    from ..plotting import paper
     from ..mcap_io.flight import flight_cost, read_flight, tracking_errors
     from ..mcap_io.reader import open_log
 
@@ -44,19 +44,19 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t, pos, tgt = flight["time"], flight["positions"], flight["targets"]
     err = tracking_errors(flight)
-    figures = [plots.plot_positions(t, pos, tgt, out / "fig3_position.png")]
+    figures = [paper.plot_positions(t, pos, tgt, out / "fig3_position.png")]
     if len(err) > 1:
-        figures.append(plots.plot_accumulated_error(
+        figures.append(paper.plot_accumulated_error(
             {Path(args.log).stem: (t[1:], err[1:])}, out / "fig5_accumulated_error.png"))
     if len(flight["stage_cost"]):
-        figures.append(plots.plot_stage_cost(flight["stage_time"], flight["stage_cost"],
+        figures.append(paper.plot_stage_cost(flight["stage_time"], flight["stage_cost"],
                                              out / "fig4_stage_cost.png"))
     if len(flight["g0"]):
-        figures.append(plots.plot_perturbations(flight["g0_time"], flight["g0"],
+        figures.append(paper.plot_perturbations(flight["g0_time"], flight["g0"],
                                                 out / "fig6_perturbations.png"))
     probs = flight["probabilities"]
     if len(probs):
-        figures.append(plots.plot_probabilities(probs, out / "fig2_probabilities.png"))
+        figures.append(paper.plot_probabilities(probs, out / "fig2_probabilities.png"))
     summary = {
         "log": str(args.log),
         "complete_log": bool(reader.complete),

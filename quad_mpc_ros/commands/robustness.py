@@ -55,7 +55,7 @@ def plot_boxes(per_weights: dict, path: Path) -> None:
     """Box plots per weight set: eq. 14 cost (log scale) and max angle (deg)."""
     import math
 
-    from ..plots import _pyplot, labelled_boxplot
+    from ..plotting import labelled_boxplot, pyplot as _pyplot
 
     plt = _pyplot()
     names = list(per_weights)

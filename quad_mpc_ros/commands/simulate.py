@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.mpc import MpcOptions
     from ..core.summary import episode_summary
     from ..core.weights import resolve_weights
-    from .. import plots
+    from ..plotting import paper
 
     ws = resolve_weights(args.weights)
     out = Path(args.out)
@@ -37,10 +37,10 @@ def run(args: argparse.Namespace) -> int:
                "offset_free": bool(args.offset_free), **episode_summary(res)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     t = res.time
-    plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")
-    plots.plot_stage_cost(t[:-1], res.stage_costs, out / "fig4_stage_cost.png")
-    plots.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / "fig6_perturbations.png")
-    plots.plot_accumulated_error({ws.name: (t[1:], res.tracking_error)},
+    paper.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")
+    paper.plot_stage_cost(t[:-1], res.stage_costs, out / "fig4_stage_cost.png")
+    paper.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / "fig6_perturbations.png")
+    paper.plot_accumulated_error({ws.name: (t[1:], res.tracking_error)},
                                  out / "fig5_accumulated_error.png")
     print(f"{ws.name}: cost {res.cost:.1f}, final error {summary['final_position_error_m']} m, "
           f"solve p50/p99 {summary['solve_time_ms']['p50']:.3f}/"

@@ -237,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     if not args.no_plots:
-        from ..plots_tuning import plot_cost, plot_fig2
+        from ..plotting.tuning import plot_cost, plot_fig2
 
         plot_fig2(args.out)
         plot_cost(args.out)

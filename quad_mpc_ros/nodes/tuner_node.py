@@ -245,7 +245,7 @@ class TunerNode(Node):
             f"through ROS; files in {self.out_dir}" + ("; episodes per vehicle: " + ", ".join(
                 f"{v} {len(e.wall_times)}" for v, e in per_vehicle) if self.vehicles else ""))
         if self.plots:
-            from ..plots_tuning import plot_cost, plot_fig2
+            from ..plotting.tuning import plot_cost, plot_fig2
 
             plot_fig2(self.out_dir)
             plot_cost(self.out_dir)

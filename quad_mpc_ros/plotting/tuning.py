@@ -1,7 +1,7 @@
 """Plots of a FALA tuning run (paper Fig. 2, cost per iteration) from its output files.
 
 Inputs are the files written by :func:`quad_mpc_ros.core.tuning.run_tuning`; the drawing is
-:mod:`quad_mpc_ros.plots` (the same code serves ``simulate``, ``compare`` and ``report``).
+:mod:`quad_mpc_ros.plotting.paper` (the same code serves ``simulate``, ``compare`` and ``report``).
 """
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .core.tuning import HISTORY_FILE, PROBABILITIES_FILE
-from .plots import _pyplot, _save, plot_probabilities
+from ..core.tuning import HISTORY_FILE, PROBABILITIES_FILE
+from .backend import pyplot, save
+from .paper import plot_probabilities
 
 FIG2_FILE = "fig2_probabilities.png"
 COST_FILE = "cost_per_iteration.png"
@@ -40,8 +41,8 @@ def plot_fig2(
     The chosen action of an automaton is its most probable action after the last iteration.
     Reads ``probabilities.csv`` in ``out_dir``; writes ``path`` (default ``out_dir/fig2...png``).
     """
-    from .core.fala import FalaConfig
-    from .core.tuning import load_checkpoint
+    from ..core.fala import FalaConfig
+    from ..core.tuning import load_checkpoint
 
     out = Path(out_dir)
     cols = read_csv_columns(out / PROBABILITIES_FILE)
@@ -72,7 +73,7 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     """Episode cost J_LA(n) per iteration, with the running minimum and mean (log scale)."""
     out = Path(out_dir)
     cols = read_csv_columns(out / HISTORY_FILE)
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     it = cols["iteration"]
     ax.plot(it, cols["cost"], ".", ms=3, alpha=0.6, label="J_LA(n)")
@@ -85,4 +86,4 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     ax.set_title("Episode cost per FALA iteration (eq. 14)")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    return _save(fig, Path(path) if path is not None else out / COST_FILE)
+    return save(fig, Path(path) if path is not None else out / COST_FILE)

@@ -1,4 +1,4 @@
-"""The paper's figures as PNG files, from plain arrays (no ROS, no episode objects).
+"""The paper's figures (Figs. 2-6) as PNG files, from plain arrays (no ROS, no episode objects).
 
 The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) and
 ``quad-mpc report`` (arrays read back from an MCAP log). matplotlib runs on the Agg backend.
@@ -6,50 +6,18 @@ The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) an
 from __future__ import annotations
 
 from pathlib import Path
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
-    return path
-
-
-def labelled_boxplot(ax, data: Sequence[Sequence[float]], labels: Sequence[str]) -> None:
-    """One box per entry of ``data``, labelled on the x axis, on any matplotlib from 3.6 on.
-
-    ``Axes.boxplot`` names its label argument ``labels`` before matplotlib 3.9 and
-    ``tick_labels`` from 3.9 on (``labels`` is then deprecated); setting the ticks afterwards
-    works on both (Ubuntu Noble ships 3.6.3).
-
-    Raises:
-        ValueError: ``data`` and ``labels`` differ in length.
-    """
-    if len(data) != len(labels):
-        raise ValueError(f"{len(data)} boxes but {len(labels)} labels")
-    ax.boxplot(data)
-    ax.set_xticks(range(1, len(labels) + 1), list(labels))
+from .backend import pyplot, save
 
 
 def plot_positions(
     time: np.ndarray, positions: np.ndarray, targets: np.ndarray | None, path: str | Path
 ) -> Path:
     """Fig. 3: x, y, z (m) vs time (s). positions, targets: (T, 3)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for i, name in enumerate("xyz"):
         (line,) = ax.plot(time, positions[:, i], label=name)
@@ -61,12 +29,12 @@ def plot_positions(
     ax.set_title("Position vs time (Fig. 3)")
     ax.grid(True, alpha=0.3)
     ax.legend(ncol=2, fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_stage_cost(time: np.ndarray, stage_cost: np.ndarray, path: str | Path) -> Path:
     """Fig. 4: MPC stage cost dX'QdX + dU'RdU (dimensionless) vs time (s)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(time, stage_cost)
     ax.set_xlabel("time (s)")
@@ -74,12 +42,12 @@ def plot_stage_cost(time: np.ndarray, stage_cost: np.ndarray, path: str | Path) 
     ax.set_yscale("log" if np.all(np.asarray(stage_cost) > 0) else "linear")
     ax.set_title("MPC stage cost vs time (Fig. 4)")
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_perturbations(time: np.ndarray, g0: np.ndarray, path: str | Path) -> Path:
     """Fig. 6: applied perturbations g_0 (T, 4) vs time (s); g1 in N, g2, g3 in N, g4 in N m."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     units = ["N", "N", "N", "N m"]
     for i in range(4):
@@ -89,7 +57,7 @@ def plot_perturbations(time: np.ndarray, g0: np.ndarray, path: str | Path) -> Pa
     ax.set_title("Perturbations on the stabilising law (Fig. 6)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_accumulated_error(
@@ -99,7 +67,7 @@ def plot_accumulated_error(
 
     series: name -> (time (T,), tracking error e (T,) in m).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, (t, e) in series.items():
         ax.plot(t, np.cumsum(np.asarray(e) ** 2), label=name)
@@ -108,7 +76,7 @@ def plot_accumulated_error(
     ax.set_title("Accumulated tracking error (Fig. 5)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def plot_probabilities(
@@ -128,7 +96,7 @@ def plot_probabilities(
     probabilities = np.asarray(probabilities, dtype=float)
     automata = automata or {"q_x": 0, "q_y": 1, "q_z": 2}
     it = np.arange(1, len(probabilities) + 1) if iterations is None else iterations
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, j in automata.items():
         p = probabilities[:, j, :]
@@ -141,4 +109,4 @@ def plot_probabilities(
     ax.set_title("FALA convergence of the translational-position weights (Fig. 2)")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    return _save(fig, path)
+    return save(fig, path)

@@ -1,0 +1,12 @@
+"""The package's plots, one home (matplotlib on the Agg backend, imported on first use).
+
+- :mod:`.backend`: ``pyplot()``, ``save()``, ``labelled_boxplot()`` (shared set-up).
+- :mod:`.paper`: the paper's figures from plain arrays (``simulate``, ``report``, ``demo``,
+  ``figures``).
+- :mod:`.tuning`: the figures of a tuning run from its files (``tune``, the tuner node).
+"""
+from __future__ import annotations
+
+from .backend import labelled_boxplot, pyplot, save
+
+__all__ = ["labelled_boxplot", "pyplot", "save"]
