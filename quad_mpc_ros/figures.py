@@ -38,7 +38,7 @@ import numpy as np
 from .plotting import paper, pyplot, save
 from .core.atomic import atomic_write_text
 from .core.episode import EpisodeResult, run_episode
-from .core.errors import ConfigError
+from .core.errors import ConfigError, ValidationError
 from .core.mpc import MpcOptions
 from .core.scenarios import Scenario, ScenarioBatchEvaluator, load_suite, paper_scenario
 from .core.weights import PAPER_LEARNED, TRIAL_AND_ERROR, WeightSet
@@ -89,22 +89,23 @@ def strip_png_text(path: str | Path) -> Path:
     """Remove the text and time chunks of the PNG at ``path`` (in place); returns the path.
 
     Raises:
-        ValueError: the file is not a well-formed PNG (bad signature or chunk CRC).
+        ValidationError (a ValueError): the file is not a well-formed PNG (bad signature or
+            chunk CRC).
     """
     path = Path(path)
     data = path.read_bytes()
     if not data.startswith(_PNG_SIGNATURE):
-        raise ValueError(f"{path}: not a PNG file")
+        raise ValidationError(f"{path}: not a PNG file")
     out, pos = [_PNG_SIGNATURE], len(_PNG_SIGNATURE)
     while pos < len(data):
         if pos + 12 > len(data):
-            raise ValueError(f"{path}: truncated PNG chunk at byte {pos}")
+            raise ValidationError(f"{path}: truncated PNG chunk at byte {pos}")
         (length,) = struct.unpack(">I", data[pos:pos + 4])
         kind = data[pos + 4:pos + 8]
         chunk = data[pos:pos + 12 + length]
         (crc,) = struct.unpack(">I", chunk[-4:])
         if len(chunk) != 12 + length or zlib.crc32(chunk[4:-4]) != crc:
-            raise ValueError(f"{path}: corrupt PNG chunk {kind!r} at byte {pos}")
+            raise ValidationError(f"{path}: corrupt PNG chunk {kind!r} at byte {pos}")
         if kind not in _TEXT_CHUNKS:
             out.append(chunk)
         pos += 12 + length
@@ -137,7 +138,7 @@ def _example(name: str, steps: int) -> Scenario:
     for sc in load_suite("examples"):
         if sc.name == name:
             return dataclasses.replace(sc, steps=steps)
-    raise ValueError(f"scenario {name!r} not in the 'examples' suite")
+    raise ConfigError(f"scenario {name!r} not in the 'examples' suite")
 
 
 def _fly(ws: WeightSet, sc: Scenario, offset_free: bool) -> EpisodeResult:

@@ -12,6 +12,7 @@ import importlib.metadata
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from .core.errors import ConfigError
 PACKAGE = "quad_mpc_ros"
 
 
@@ -19,12 +20,12 @@ def read_package_xml_version(path: Path) -> str:
     """``<version>`` of a ROS ``package.xml``.
 
     Raises:
-        ValueError: the file has no non-empty ``<version>`` element.
+        ConfigError (a ValueError): the file has no non-empty ``<version>`` element.
     """
     element = ElementTree.parse(path).getroot().find("version")
     text = "" if element is None else (element.text or "").strip()
     if not text:
-        raise ValueError(f"{path}: no <version> element")
+        raise ConfigError(f"{path}: no <version> element")
     return text
 
 

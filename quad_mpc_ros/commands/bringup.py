@@ -31,6 +31,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from ..core.errors import ConfigError, ValidationError
 from ..suite import (  # noqa: F401  (param_literal, node_argv... re-exported for old imports)
     NODE_MODULES, NODE_NAMES, NodeSuite, child_env, node_argv, param_literal, supervise,
 )
@@ -107,11 +108,11 @@ def _tuner_lost(out_dir: str, code: int | None, args: argparse.Namespace) -> str
 def run(args: argparse.Namespace) -> int:
     """Start the suite, wait for the end condition, stop everything; exit code (module doc)."""
     if args.duration is not None and not args.duration > 0:
-        raise ValueError(f"--duration must be > 0, got {args.duration}")
+        raise ValidationError(f"--duration must be > 0, got {args.duration}")
     if not args.stop_timeout > 0:
-        raise ValueError(f"--stop-timeout must be > 0, got {args.stop_timeout}")
+        raise ValidationError(f"--stop-timeout must be > 0, got {args.stop_timeout}")
     if args.record and importlib.util.find_spec(NODE_MODULES["recorder"]) is None:
-        raise ValueError("--record: recorder_node is not available in this installation")
+        raise ConfigError("--record: recorder_node is not available in this installation")
     plan = plan_suite(options(args))
     if args.record:
         Path(args.record).parent.mkdir(parents=True, exist_ok=True)

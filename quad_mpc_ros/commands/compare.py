@@ -17,6 +17,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ..core.episode import PAPER_STEPS
+from ..core.errors import ValidationError
+
 DEFAULT_SETS = ("trial-and-error", "paper-learned")
 
 
@@ -38,7 +41,8 @@ def register(subparsers) -> None:
         "--learned", action="append", default=[], metavar="FILE",
         help="a learned weights YAML to add to the list (repeatable)",
     )
-    p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
+    p.add_argument("--steps", type=int, default=PAPER_STEPS,
+                   help=f"episode length Nt (default {PAPER_STEPS})")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plot")
     p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=False,
                    help="offset-free MPC: disturbance estimate + steady-state target (SPEC 11); "
@@ -96,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.tuning import atomic_write_text
 
     if args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+        raise ValidationError(f"--steps must be >= 1, got {args.steps}")
     specs = list(args.weights) if args.weights else list(DEFAULT_SETS)
     specs += list(args.learned)
     sets = [(spec, resolve_weights(spec)) for spec in specs]

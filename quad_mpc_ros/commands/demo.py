@@ -30,14 +30,21 @@ LOCALHOST when unset.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import json
 import math
 import os
 import sys
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from ..core.episode import PAPER_STEPS
 
 CONTROL_TOPICS = ("odom", "cmd/wrench", "mpc/status", "mpc/perturbation", "mpc/predicted_path")
 
@@ -51,7 +58,8 @@ def register(subparsers) -> None:
         "writes flight.mcap, plots and summary.json.",
     )
     p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
-    p.add_argument("--steps", type=int, default=150, help="episode length in steps (default 150)")
+    p.add_argument("--steps", type=int, default=PAPER_STEPS,
+                   help=f"episode length in steps (default {PAPER_STEPS})")
     p.add_argument("--weights", default="paper-learned",
                    help="MPC weights: paper-learned (default), trial-and-error or a YAML file")
     p.add_argument("--no-record", action="store_true", help="do not start the MCAP recorder")
@@ -142,26 +150,194 @@ def _spin_until(executor, predicate, timeout: float, what: str, suite) -> None:
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
-    import numpy as np
-
     if not values:
         return {"p50": math.nan, "p99": math.nan, "max": math.nan}
     a = np.asarray(values) * 1e3
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the demo; prints the summary as JSON; exit code 0 on success."""
-    import numpy as np
+@contextlib.contextmanager
+def _monitor_node() -> Iterator[tuple[Any, Monitor]]:
+    """An rclpy context of its own with the ``demo_monitor`` node: yields (executor, Monitor);
+    everything is shut down on exit."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    from ..core.episode import PAPER_START, run_episode
-    from ..core.weights import TRIAL_AND_ERROR, resolve_weights
-    from ..suite import NODE_MODULES, NodeSuite, child_env, node_argv
-    from ..core.mpc_config import mpc_options_from_files
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = SingleThreadedExecutor(context=context)
+    node = rclpy.create_node("demo_monitor", context=context)
+    executor.add_node(node)
+    try:
+        yield executor, Monitor(node)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+        context.try_shutdown()
+
+
+def _start_nodes(suite, args: argparse.Namespace, ws, record: bool, mcap: Path) -> None:
+    """recorder (unless not ``record``), lockstep plant paused until its reset, MPC."""
+    from ..suite import node_argv
     from ..suite_plan import config_files
 
+    if record:
+        suite.start("recorder", node_argv("recorder", (), {"output": str(mcap)}))
+    suite.start("plant", node_argv(
+        "plant", config_files("plant"), {"mode": "lockstep", "autostart": False, "max_steps": args.steps,
+                                         # MPC + monitor (+ recorder): none may miss step 0
+                                         "min_subscribers": 3 if record else 2}))
+    suite.start("mpc", node_argv("mpc", config_files("mpc"), {
+        "q_weights": [float(v) for v in ws.q], "r_weights": [float(v) for v in ws.r]}))
+
+
+def _fly(executor, monitor: Monitor, suite, args: argparse.Namespace, record: bool) -> float:
+    """Wait for the nodes, reset the plant, collect ``args.steps`` steps; returns the wall time
+    (s) from the reset call to the monitor having everything. Raises RuntimeError when a node
+    exits or ``args.timeout`` passes."""
+    from std_srvs.srv import Trigger
+
+    _spin_until(executor, lambda: monitor.connected(record), args.timeout, "the nodes to connect", suite)
+    t0 = time.perf_counter()
+    future = monitor.reset.call_async(Trigger.Request())
+
+    def complete() -> bool:
+        if len(monitor.odom) < args.steps + 1 or not future.done():
+            return False
+        stamps = sorted(monitor.odom)
+        return (
+            len(monitor.cmd) >= args.steps
+            and len(monitor.perturbations) >= args.steps
+            and all(s in monitor.status for s in stamps[:-1])
+        )
+
+    _spin_until(executor, complete, args.timeout, f"{args.steps} steps", suite)
+    return time.perf_counter() - t0
+
+
+@dataclass
+class _Episode:
+    """The flight as the monitor saw it: ``stamps`` (ns) of the ``steps`` + 1 odometries,
+    ``times`` (s), ``states`` (T, 12), ``errors`` e(1..Nt) (m), eq. 14 ``cost``, ``latency``
+    (s, odometry to command), ``stage`` costs, solver ``methods`` counts, ``g0`` (Nt, 4) and
+    ``wall`` (s between the plant's first and last odometry)."""
+
+    stamps: list[int]
+    times: np.ndarray
+    states: np.ndarray
+    errors: np.ndarray
+    cost: float
+    latency: list[float]
+    stage: np.ndarray
+    methods: dict[str, int]
+    g0: np.ndarray
+    wall: float
+
+    @classmethod
+    def from_monitor(cls, monitor: Monitor, steps: int, target: np.ndarray) -> _Episode:
+        """The first ``steps`` steps the monitor collected, errors against ``target`` (3,)."""
+        from ..core.tracking import episode_cost, position_error
+        from ..nodes import common
+
+        stamps = sorted(monitor.odom)[: steps + 1]
+        states = np.array([common.odometry_to_state(monitor.odom[s]) for s in stamps])
+        errors = np.array([position_error(x, target) for x in states[1:]])
+        methods: dict[str, int] = {}
+        for s in stamps[:-1]:
+            m = monitor.status[s]["method"]
+            methods[m] = methods.get(m, 0) + 1
+        return cls(
+            stamps=stamps,
+            times=np.array(stamps, dtype=float) * 1e-9,
+            states=states,
+            errors=errors,
+            cost=episode_cost(errors),  # eq. 14
+            latency=[monitor.cmd_time[s] - monitor.odom_time[s] for s in stamps[:-1]
+                     if s in monitor.cmd_time],
+            stage=np.array([float(monitor.status[s]["stage_cost"]) for s in stamps[:-1]]),
+            methods=methods,
+            g0=np.array([p[0:4] for p in monitor.perturbations[:steps]]),
+            wall=monitor.odom_time[stamps[-1]] - monitor.odom_time[stamps[0]],  # plant's publish times
+        )
+
+
+def _summary(ep: _Episode, ws, offline, trial, target: np.ndarray, *, flight_wall: float,
+             total: float, mcap: Path | None, codes: dict[str, int]) -> dict[str, Any]:
+    """``summary.json`` (keys in the module docstring)."""
+    from ..core.episode import PAPER_START
+
+    sim_time = float(ep.times[-1] - ep.times[0])
+    cost = ep.cost
+    return {
+        "cost": cost,
+        "final_error": float(ep.errors[-1]),
+        "steps": len(ep.stamps) - 1,
+        "sim_time_s": sim_time,
+        "wall_time_s": ep.wall,
+        "flight_wall_time_s": flight_wall,
+        "real_time_factor": sim_time / ep.wall if ep.wall > 0 else math.inf,
+        "total_wall_time_s": total,
+        "latency_ms": _percentiles(ep.latency),
+        "offline_cost": offline.cost,
+        "cost_rel_diff": abs(cost - offline.cost) / abs(offline.cost) if offline.cost else abs(cost),
+        "trial_and_error_cost": trial.cost,
+        "fallbacks": ep.methods.get("fallback", 0),
+        "methods": ep.methods,
+        "weights": {"name": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist()},
+        "start": list(PAPER_START),
+        "target": target.tolist(),
+        "mcap": None if mcap is None else str(mcap),
+        "node_exit_codes": codes,
+        "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
+    }
+
+
+def _plot(out: Path, ep: _Episode, ws, trial) -> None:
+    """Figs. 3-6 of the ROS flight (Fig. 5 with the offline trial-and-error episode)."""
+    from ..core.weights import TRIAL_AND_ERROR
+    from ..plotting import paper
+
+    times = ep.times
+    paper.plot_positions(times, ep.states[:, 0:3], np.zeros((len(times), 3)), out / "fig3_position.png")
+    paper.plot_stage_cost(times[:-1], ep.stage, out / "fig4_stage_cost.png")
+    paper.plot_perturbations(times[:-1], ep.g0, out / "fig6_perturbations.png")
+    paper.plot_accumulated_error(
+        {f"{ws.name} (ROS)": (times[1:], ep.errors),
+         f"{TRIAL_AND_ERROR.name} (offline)": (trial.time[1:], trial.tracking_error)},
+        out / "fig5_accumulated_error.png",
+    )
+
+
+def _offline_episodes(ws, steps: int) -> tuple[Any, Any]:
+    """(``ws``, trial-and-error) flown offline by ``run_episode`` with the node's options: the
+    offline twin of the node as configured (config/mpc.yaml: offset-free on a vehicle)."""
+    from ..core.episode import run_episode
+    from ..core.mpc_config import mpc_options_from_files
+    from ..core.weights import TRIAL_AND_ERROR
+    from ..suite_plan import config_files
+
+    options = mpc_options_from_files(config_files("mpc"))
+    offline = run_episode(ws.q, ws.r, steps=steps, options=options)
+    trial = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=steps, options=options)
+    return offline, trial
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo; prints the summary as JSON; exit code 0 on success, 1 when the flight
+    failed (a node exited, a timeout) or a node did not stop cleanly.
+
+    Raises:
+        ValidationError (a ValueError): ``--steps`` below 1.
+        ConfigError (a ValueError): ``--weights`` unknown or unreadable (resolve_weights).
+    """
+    from ..core.errors import ValidationError
+    from ..core.weights import resolve_weights
+    from ..suite import NODE_MODULES, NodeSuite, child_env
+
     if args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+        raise ValidationError(f"--steps must be >= 1, got {args.steps}")
     ws = resolve_weights(args.weights)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -173,117 +349,27 @@ def run(args: argparse.Namespace) -> int:
         mcap.unlink()
     t_start = time.perf_counter()
     suite = NodeSuite(env=env, log_dir=out / "logs", stop_timeout=5.0)
-
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from std_srvs.srv import Trigger
-
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor(context=context)
-    node = rclpy.create_node("demo_monitor", context=context)
-    executor.add_node(node)
-    monitor = Monitor(node)
     failed = None
-    try:
-        if record:
-            suite.start("recorder", node_argv("recorder", (), {"output": str(mcap)}))
-        plant_files = config_files("plant")
-        suite.start("plant", node_argv(
-            "plant", plant_files, {"mode": "lockstep", "autostart": False, "max_steps": args.steps,
-                                  # MPC + monitor (+ recorder): none may miss step 0
-                                  "min_subscribers": 3 if record else 2}))
-        suite.start("mpc", node_argv("mpc", config_files("mpc"), {
-            "q_weights": [float(v) for v in ws.q], "r_weights": [float(v) for v in ws.r]}))
-        _spin_until(executor, lambda: monitor.connected(record), args.timeout, "the nodes to connect", suite)
-        t0 = time.perf_counter()
-        future = monitor.reset.call_async(Trigger.Request())
-        dt_ns = None
-
-        def complete() -> bool:
-            nonlocal dt_ns
-            if len(monitor.odom) < args.steps + 1 or not future.done():
-                return False
-            stamps = sorted(monitor.odom)
-            dt_ns = stamps[1] - stamps[0]
-            return (
-                len(monitor.cmd) >= args.steps
-                and len(monitor.perturbations) >= args.steps
-                and all(s in monitor.status for s in stamps[:-1])
-            )
-
-        _spin_until(executor, complete, args.timeout, f"{args.steps} steps", suite)
-        t1 = time.perf_counter()
-    except RuntimeError as exc:
-        failed = str(exc)
-    finally:
-        codes = suite.stop()
-        executor.remove_node(node)
-        node.destroy_node()
-        executor.shutdown()
-        context.try_shutdown()
+    with _monitor_node() as (executor, monitor):
+        try:
+            _start_nodes(suite, args, ws, record, mcap)
+            flight_wall = _fly(executor, monitor, suite, args, record)
+        except RuntimeError as exc:
+            failed = str(exc)
+        finally:
+            codes = suite.stop()
     total = time.perf_counter() - t_start
     if failed is not None:
         print(f"quad-mpc demo: failed: {failed}; logs in {out / 'logs'}", file=sys.stderr)
         return 1
     bad = {k: v for k, v in codes.items() if v != 0}
-
-    from ..core.tracking import episode_cost, position_error
-    from ..nodes import common
-
-    stamps = sorted(monitor.odom)[: args.steps + 1]
-    states = np.array([common.odometry_to_state(monitor.odom[s]) for s in stamps])
-    tgt = np.zeros(3)
-    err = np.array([position_error(x, tgt) for x in states[1:]])
-    cost = episode_cost(err)  # eq. 14
-    times = np.array(stamps, dtype=float) * 1e-9
-    latency = [monitor.cmd_time[s] - monitor.odom_time[s] for s in stamps[:-1] if s in monitor.cmd_time]
-    stage = np.array([float(monitor.status[s]["stage_cost"]) for s in stamps[:-1]])
-    methods: dict[str, int] = {}
-    for s in stamps[:-1]:
-        m = monitor.status[s]["method"]
-        methods[m] = methods.get(m, 0) + 1
-    g0 = np.array([p[0:4] for p in monitor.perturbations[: args.steps]])
-    # the offline twin of the node as configured (config/mpc.yaml: offset-free on a vehicle)
-    options = mpc_options_from_files(config_files("mpc"))
-    offline = run_episode(ws.q, ws.r, steps=args.steps, options=options)
-    trial = run_episode(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, steps=args.steps, options=options)
-    sim_time = float(times[-1] - times[0])
-    wall = monitor.odom_time[stamps[-1]] - monitor.odom_time[stamps[0]]  # the plant's publish times
-    summary = {
-        "cost": cost,
-        "final_error": float(err[-1]),
-        "steps": len(stamps) - 1,
-        "sim_time_s": sim_time,
-        "wall_time_s": wall,
-        "flight_wall_time_s": t1 - t0,
-        "real_time_factor": sim_time / wall if wall > 0 else math.inf,
-        "total_wall_time_s": total,
-        "latency_ms": _percentiles(latency),
-        "offline_cost": offline.cost,
-        "cost_rel_diff": abs(cost - offline.cost) / abs(offline.cost) if offline.cost else abs(cost),
-        "trial_and_error_cost": trial.cost,
-        "fallbacks": methods.get("fallback", 0),
-        "methods": methods,
-        "weights": {"name": ws.name, "q": ws.q.tolist(), "r": ws.r.tolist()},
-        "start": list(PAPER_START),
-        "target": tgt.tolist(),
-        "mcap": str(mcap) if record and mcap.exists() else None,
-        "node_exit_codes": codes,
-        "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0") or 0),
-    }
+    target = np.zeros(3)
+    ep = _Episode.from_monitor(monitor, args.steps, target)
+    offline, trial = _offline_episodes(ws, args.steps)
+    summary = _summary(ep, ws, offline, trial, target, flight_wall=flight_wall, total=total,
+                       mcap=mcap if record and mcap.exists() else None, codes=codes)
     if not args.no_plots:
-        from ..plotting import paper
-
-        paper.plot_positions(times, states[:, 0:3], np.zeros((len(times), 3)), out / "fig3_position.png")
-        paper.plot_stage_cost(times[:-1], stage, out / "fig4_stage_cost.png")
-        paper.plot_perturbations(times[:-1], g0, out / "fig6_perturbations.png")
-        paper.plot_accumulated_error(
-            {f"{ws.name} (ROS)": (times[1:], err),
-             f"{TRIAL_AND_ERROR.name} (offline)": (trial.time[1:], trial.tracking_error)},
-            out / "fig5_accumulated_error.png",
-        )
+        _plot(out, ep, ws, trial)
     with open(out / "summary.json", "w") as fh:
         json.dump(summary, fh, indent=2)
         fh.write("\n")

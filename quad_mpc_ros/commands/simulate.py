@@ -5,15 +5,20 @@ import argparse
 import json
 from pathlib import Path
 
+from ..core.episode import PAPER_STEPS
+from ..core.qp import BACKENDS, DEFAULT_BACKEND
+
 
 def register(subparsers) -> None:
+    """Add the ``simulate`` subcommand."""
     p = subparsers.add_parser(
         "simulate", help="run the paper scenario offline (no ROS) and write a summary and plots"
     )
     p.add_argument("--weights", default="paper-learned",
                    help="paper-learned, trial-and-error, or a weights YAML file")
-    p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
-    p.add_argument("--solver", default="daqp", choices=["daqp", "osqp"], help="QP back-end")
+    p.add_argument("--steps", type=int, default=PAPER_STEPS,
+                   help=f"episode length Nt (default {PAPER_STEPS})")
+    p.add_argument("--solver", default=DEFAULT_BACKEND, choices=BACKENDS, help="QP back-end")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=False,
                    help="offset-free MPC: disturbance estimate + steady-state target (SPEC 11); "
@@ -22,6 +27,12 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Fly the episode, write summary.json and Figs. 3-6 into ``--out``; returns 0.
+
+    Raises:
+        ConfigError (a ValueError): ``--weights`` unknown or unreadable.
+        ValidationError (a ValueError): a bad ``--steps`` (run_episode).
+    """
     from ..core.episode import run_episode
     from ..core.mpc import MpcOptions
     from ..core.summary import episode_summary

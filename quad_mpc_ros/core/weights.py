@@ -21,31 +21,38 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..names import MPC_NODE
 from .atomic import atomic_write_text
+from .errors import ConfigError, WeightsError
 
 N_Q = 12
 N_R = 4
-NODE_NAME = "mpc_guidance"
+NODE_NAME = MPC_NODE  # the node whose parameter files carry the weights
+APPLY_CHOICES = ("best", "learned", "none")  # choose_final_weights (the tuner's apply_weights)
 
 
 def validate_weights(q: Any, r: Any) -> tuple[np.ndarray, np.ndarray]:
     """Check and convert weights: q (12,), r (4,), finite and >= 0, q not all zero.
 
-    Returns float copies; raises ValueError naming the offending argument.
+    Returns float copies.
+
+    Raises:
+        WeightsError (a ValueError): a wrong shape, a non-finite or negative entry, q all zero;
+        the message names the offending argument.
     """
     q = np.array(q, dtype=float).reshape(-1) if np.ndim(q) else np.array([q], dtype=float)
     r = np.array(r, dtype=float).reshape(-1) if np.ndim(r) else np.array([r], dtype=float)
     if q.shape != (N_Q,):
-        raise ValueError(f"q must have {N_Q} entries (Q_i diagonal), got shape {q.shape}")
+        raise WeightsError(f"q must have {N_Q} entries (Q_i diagonal), got shape {q.shape}")
     if r.shape != (N_R,):
-        raise ValueError(f"r must have {N_R} entries (R_i diagonal), got shape {r.shape}")
+        raise WeightsError(f"r must have {N_R} entries (R_i diagonal), got shape {r.shape}")
     for name, w in (("q", q), ("r", r)):
         if not np.all(np.isfinite(w)):
-            raise ValueError(f"{name} must be finite, got {w.tolist()}")
+            raise WeightsError(f"{name} must be finite, got {w.tolist()}")
         if np.any(w < 0):
-            raise ValueError(f"{name} must be >= 0, got {w.tolist()}")
+            raise WeightsError(f"{name} must be >= 0, got {w.tolist()}")
     if not np.any(q > 0):
-        raise ValueError("q must not be all zero (the MPC would not track anything)")
+        raise WeightsError("q must not be all zero (the MPC would not track anything)")
     return q, r
 
 
@@ -124,13 +131,18 @@ def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightS
     Accepts ``/**/<node_name>`` (what :func:`save_weights` writes), the node's own key (older
     files: ``mpc_guidance:``), ``/<node_name>``, the ``/**`` wildcard key, or a single top-level
     node key.
-    Raises ValueError when the file has no ``q_weights`` / ``r_weights`` or they are invalid.
+
+    Raises:
+        ConfigError (a ValueError): the file is not a parameter mapping or has no
+            ``q_weights`` / ``r_weights``.
+        WeightsError (a ValueError): the weights are invalid (:func:`validate_weights`).
+        OSError: the file cannot be read.
     """
     path = Path(path)
     with open(path) as fh:
         doc = yaml.safe_load(fh)
     if not isinstance(doc, dict):
-        raise ValueError(f"{path}: not a ROS parameter file (expected a mapping)")
+        raise ConfigError(f"{path}: not a ROS parameter file (expected a mapping)")
     section = None
     for key in (parameter_key(node_name), node_name, f"/{node_name}", "/**"):
         if isinstance(doc.get(key), dict):
@@ -140,27 +152,33 @@ def load_weights(path: str | os.PathLike, node_name: str = NODE_NAME) -> WeightS
         section = next(iter(doc.values()))
     params = section.get("ros__parameters") if isinstance(section, dict) else None
     if not isinstance(params, dict) or "q_weights" not in params or "r_weights" not in params:
-        raise ValueError(
+        raise ConfigError(
             f"{path}: expected '{parameter_key(node_name)}: ros__parameters: {{q_weights, r_weights}}'"
         )
     return WeightSet(path.stem, params["q_weights"], params["r_weights"])
 
 
 def resolve_weights(spec: str) -> WeightSet:
-    """A named set (``paper-learned``, ``trial-and-error``) or the path of a YAML file."""
+    """A named set (``paper-learned``, ``trial-and-error``) or the path of a YAML file.
+
+    Raises:
+        ConfigError (a ValueError): neither a named set nor an existing file, or a bad file
+            (:func:`load_weights`, which also raises WeightsError and OSError).
+    """
     if spec in NAMED:
         return NAMED[spec]
     if Path(spec).is_file():
         return load_weights(spec)
-    raise ValueError(f"weights {spec!r}: not one of {sorted(NAMED)} and not an existing file")
+    raise ConfigError(f"weights {spec!r}: not one of {sorted(NAMED)} and not an existing file")
 
 
 def choose_final_weights(summary: dict, choice: str) -> tuple[np.ndarray, np.ndarray] | None:
     """The weights a tuning run ends with, from its ``summary.json`` mapping: ``learned`` (the
     most probable set), ``best`` (the lower-cost of the best sampled set and the learned one),
-    or ``none`` (None). Raises ValueError for another ``choice``."""
-    if choice not in ("best", "learned", "none"):
-        raise ValueError(f"apply_weights must be best, learned or none, got {choice!r}")
+    or ``none`` (None). Raises ConfigError (a ValueError) for a ``choice`` not in
+    :data:`APPLY_CHOICES`, KeyError for a summary without ``learned_q`` / ``learned_r``."""
+    if choice not in APPLY_CHOICES:
+        raise ConfigError(f"apply_weights must be best, learned or none, got {choice!r}")
     if choice == "none":
         return None
     learned = (np.array(summary["learned_q"], dtype=float), np.array(summary["learned_r"], dtype=float))

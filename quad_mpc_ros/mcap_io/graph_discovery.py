@@ -16,6 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ..core.errors import ConfigError
 from .qos import DURABILITY, RELIABILITY, adapt_request_to_offers
 
 Policy = tuple[int, int]  # (reliability, durability) as rmw integers
@@ -28,12 +29,13 @@ _DURABILITY_NAMES = {v: k for k, v in DURABILITY.items()}
 class GraphSettler:
     """Start-up gate: settled once the graph snapshot stayed equal for ``settle_s`` seconds.
 
-    ``settle_s`` 0 means settled from the start. Raises ValueError for ``settle_s < 0``.
+    ``settle_s`` 0 means settled from the start. Raises ConfigError (a ValueError) for
+    ``settle_s < 0``.
     """
 
     def __init__(self, settle_s: float, started_s: float) -> None:
         if settle_s < 0.0:
-            raise ValueError(f"settle_time: must be >= 0 s, got {settle_s}")
+            raise ConfigError(f"settle_time: must be >= 0 s, got {settle_s}")
         self.settle_s = float(settle_s)
         self._started = float(started_s)
         self._since = float(started_s)

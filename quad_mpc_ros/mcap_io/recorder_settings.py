@@ -2,7 +2,8 @@
 
 No rclpy import: the node reads its ROS parameters into a mapping and builds
 :class:`RecorderSettings` from it (:meth:`RecorderSettings.from_parameters`), which raises a
-ValueError naming the parameter for a bad value.
+ConfigError (chunking and compression: WriterOptionsError; both ValueErrors) naming the
+parameter for a bad value.
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from ..core.errors import ConfigError
+from .errors import WriterOptionsError
 from .writer import WriterOptions
 
 COMPRESSIONS = ("zstd", "lz4", "none")
@@ -64,11 +67,11 @@ class RecorderSettings:
 
     def __post_init__(self) -> None:
         if self.qos_depth <= 0:
-            raise ValueError(f"qos_depth: must be > 0, got {self.qos_depth}")
+            raise ConfigError(f"qos_depth: must be > 0, got {self.qos_depth}")
         if not self.discovery_period > 0.0:
-            raise ValueError(f"discovery_period: must be > 0 s, got {self.discovery_period}")
+            raise ConfigError(f"discovery_period: must be > 0 s, got {self.discovery_period}")
         if self.settle_time < 0.0:
-            raise ValueError(f"settle_time: must be >= 0 s, got {self.settle_time}")
+            raise ConfigError(f"settle_time: must be >= 0 s, got {self.settle_time}")
 
     @property
     def poll_period(self) -> float:
@@ -80,13 +83,15 @@ class RecorderSettings:
         cls, p: Mapping[str, Any], topics: tuple[str, ...] = (), exclude: tuple[str, ...] = ()
     ) -> RecorderSettings:
         """Validated settings from raw parameter values ``p`` (keys of PARAMETER_DEFAULTS) and
-        the resolved ``topics`` / ``exclude``. Raises ValueError naming the bad parameter."""
+        the resolved ``topics`` / ``exclude``. Raises WriterOptionsError
+        (chunking, compression) or ConfigError (the others), both ValueErrors, naming the bad
+        parameter."""
         if int(p["chunk_size"]) <= 0:
-            raise ValueError(f"chunk_size: must be > 0 bytes, got {p['chunk_size']}")
+            raise WriterOptionsError(f"chunk_size: must be > 0 bytes, got {p['chunk_size']}")
         if not float(p["chunk_interval"]) > 0.0:
-            raise ValueError(f"chunk_interval: must be > 0 s, got {p['chunk_interval']}")
+            raise WriterOptionsError(f"chunk_interval: must be > 0 s, got {p['chunk_interval']}")
         if p["compression"] not in COMPRESSIONS:
-            raise ValueError(f"compression: must be zstd, lz4 or none, got {p['compression']!r}")
+            raise WriterOptionsError(f"compression: must be zstd, lz4 or none, got {p['compression']!r}")
         writer = WriterOptions(
             chunk_size=int(p["chunk_size"]),
             chunk_interval_s=float(p["chunk_interval"]),

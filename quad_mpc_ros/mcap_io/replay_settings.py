@@ -1,7 +1,7 @@
 """The replay's validated parameters and its command line (``replay_node LOG.mcap --rate R``).
 
 No rclpy import: :func:`cli_values` returns plain values that the node turns into parameter
-overrides; :class:`ReplaySettings` raises a ValueError naming the bad parameter.
+overrides; :class:`ReplaySettings` raises a ConfigError (a ValueError) naming the bad parameter.
 """
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..core.errors import ConfigError
 from .topic_selection import TopicSelection, absolute_name
 
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")
@@ -35,14 +36,14 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
 def parse_remaps(items: Sequence[str]) -> dict[str, str]:
     """``["old:=new", ...]`` -> ``{"/old": "/new"}`` (names made absolute).
 
-    ValueError naming ``remap`` for an item without ``:=`` or with an empty side.
+    ConfigError (a ValueError) naming ``remap`` for an item without ``:=`` or with an empty side.
     """
     out: dict[str, str] = {}
     for item in items:
         old, sep, new = str(item).partition(":=")
         old, new = old.strip(), new.strip()
         if not sep or not old or not new:
-            raise ValueError(f"remap: expected 'old:=new', got {item!r}")
+            raise ConfigError(f"remap: expected 'old:=new', got {item!r}")
         out[absolute_name(old)] = absolute_name(new)
     return out
 
@@ -112,15 +113,15 @@ class ReplaySettings:
 
     def __post_init__(self) -> None:
         if not self.input:
-            raise ValueError("input: no MCAP file given (replay_node LOG.mcap, or -p input:=LOG.mcap)")
+            raise ConfigError("input: no MCAP file given (replay_node LOG.mcap, or -p input:=LOG.mcap)")
         if not self.rate > 0.0:
-            raise ValueError(f"rate: must be > 0, got {self.rate}")
+            raise ConfigError(f"rate: must be > 0, got {self.rate}")
         if not self.clock_rate > 0.0:
-            raise ValueError(f"clock_rate: must be > 0 Hz, got {self.clock_rate}")
+            raise ConfigError(f"clock_rate: must be > 0 Hz, got {self.clock_rate}")
         if self.qos_depth <= 0:
-            raise ValueError(f"qos_depth: must be > 0, got {self.qos_depth}")
+            raise ConfigError(f"qos_depth: must be > 0, got {self.qos_depth}")
         if self.wait_for_subscribers < 0:
-            raise ValueError(f"wait_for_subscribers: must be >= 0, got {self.wait_for_subscribers}")
+            raise ConfigError(f"wait_for_subscribers: must be >= 0, got {self.wait_for_subscribers}")
 
     @property
     def selection(self) -> TopicSelection:
@@ -130,7 +131,7 @@ class ReplaySettings:
     @classmethod
     def from_parameters(cls, v: Mapping[str, Any]) -> ReplaySettings:
         """Settings from raw parameter values (keys of PARAMETER_DEFAULTS, arrays may be
-        ``[]``). Raises ValueError naming the bad parameter."""
+        ``[]``). Raises ConfigError (a ValueError) naming the bad parameter."""
         try:
             return cls(
                 input=str(v["input"]),
@@ -148,4 +149,4 @@ class ReplaySettings:
                 exit_when_done=bool(v["exit_when_done"]),
             )
         except TypeError as exc:
-            raise ValueError(f"bad parameter: {exc}") from None
+            raise ConfigError(f"bad parameter: {exc}") from None

@@ -111,7 +111,7 @@ def build_loop(node, cfg: MpcNodeConfig) -> GuidanceLoop:
     try:
         mpc = MPC(cfg.vehicle, q, r, options=cfg.options)
         mpc.prepare()  # QP set-up now, not in the first constrained control step
-    except (ValueError, ImportError, np.linalg.LinAlgError) as exc:
+    except (ValueError, ImportError) as exc:  # WeightsError, ValidationError, LinAlgError: ValueErrors
         raise common.ConfigError(f"cannot set up the MPC: {exc}") from None
     source = GuidanceTarget(cfg.max_setpoint_distance, cfg.vehicle.dt, cfg.vehicle.horizon, cfg.world_frame)
     target = node.get_parameter("target").value
@@ -141,7 +141,7 @@ def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResul
                                        throttle_duration_sec=2.0)
             else:
                 validate_weights(q, r)
-    except (ValueError, np.linalg.LinAlgError) as exc:
+    except ValueError as exc:  # WeightsError, ValidationError and numpy/scipy's LinAlgError
         node.get_logger().warn(f"parameter change {sorted(new)} rejected: {exc}")
         return SetParametersResult(successful=False, reason=f"rejected: {exc}")
     if target is not None and loop is not None:

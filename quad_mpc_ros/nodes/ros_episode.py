@@ -10,7 +10,7 @@ callback feeds the monitor under a lock).
 A service that is not there or does not answer within ``service_timeout`` s, an episode not
 complete within ``episode_timeout`` wall s, or a missed step fails the attempt (logged); after
 ``max_attempts`` :class:`EvaluationFailed` is raised. A weight set the MPC rejects raises
-ValueError. ``stopping()`` true abandons the episode at once (:class:`TuningStopped`).
+WeightsError (a ValueError). ``stopping()`` true abandons the episode at once (:class:`TuningStopped`).
 
 Several simulated vehicles (``vehicle`` = a namespace relative to the tuner's: its ``odom``,
 ``reset`` and MPC are ``<vehicle>/odom`` ...) fly a batch's episodes at once through
@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from .. import names
+from ..core.errors import WeightsError
 from ..core.lockstep_episode import LockstepEpisodeMonitor
 from . import common, service_call
 
@@ -96,7 +97,7 @@ class RosEpisodeEvaluator:
     def set_mpc_parameters(self, q: np.ndarray, r: np.ndarray, target: bool = True) -> None:
         """Set the weights (and the target, unless ``target`` is False) on the MPC.
 
-        Raises ValueError if the MPC rejects them, EvaluationFailed if it does not answer."""
+        Raises WeightsError (a ValueError) if the MPC rejects them, EvaluationFailed if it does not answer."""
         values = {"q_weights": q, "r_weights": r}
         if target:
             values["target"] = np.append(self.target, 0.0)
@@ -106,7 +107,7 @@ class RosEpisodeEvaluator:
         answers = zip(params, res.results, strict=False)  # a short answer is reported below
         bad = [f"{p.name}: {r_.reason}" for p, r_ in answers if not r_.successful]
         if bad or len(res.results) != len(params):
-            raise ValueError(f"the MPC rejected the weights q={list(q)}, r={list(r)}: {bad}")
+            raise WeightsError(f"the MPC rejected the weights q={list(q)}, r={list(r)}: {bad}")
 
     def _fly_episode(self) -> float:
         ep = self._episode

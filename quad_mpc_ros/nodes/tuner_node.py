@@ -50,7 +50,7 @@ from ..core.episode import PAPER_STEPS
 from ..core.errors import CheckpointError
 from ..core.fala import REINFORCEMENTS, FalaConfig
 from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, load_checkpoint, run_tuning
-from ..core.weights import choose_final_weights
+from ..core.weights import APPLY_CHOICES, choose_final_weights
 from ..suite_plan import default_tune_out
 from . import common, fala_messages, service_call
 from .cli_help import exit_on_help, usage_from_doc
@@ -59,7 +59,6 @@ from .ros_episode import EvaluationFailed, RosEpisodeEvaluator, TuningStopped, V
 
 NODE_NAME = names.TUNER_NODE
 EPISODE_FIELDS = fala_messages.EPISODE_FIELDS
-APPLY_CHOICES = ("best", "learned", "none")
 
 
 class TunerNode(Node):
