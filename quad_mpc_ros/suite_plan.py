@@ -31,7 +31,9 @@ from pathlib import Path
 from typing import Any
 
 from . import names
-from .core.errors import ConfigError
+from .core.episode import PAPER_STEPS
+from .core.errors import ConfigError, ValidationError
+from .core.validation import positive_int
 from .suite import NODE_NAMES, node_argv
 
 DEFAULT_TUNE_OUT = "runs/tune_ros"
@@ -151,9 +153,11 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     Raises ConfigError for inconsistent options and FileNotFoundError for a missing file."""
     ns = opts.namespace.strip("/")
     remaps = _remaps(ns)
-    if isinstance(opts.vehicles, bool) or int(opts.vehicles) != opts.vehicles or opts.vehicles < 1:
-        raise ConfigError(f"--vehicles must be a positive integer, got {opts.vehicles!r}")
-    fleet = vehicle_namespaces(ns, int(opts.vehicles))
+    try:
+        vehicles = positive_int(opts.vehicles, "--vehicles")
+    except ValidationError:
+        raise ConfigError(f"--vehicles must be a positive integer, got {opts.vehicles!r}") from None
+    fleet = vehicle_namespaces(ns, vehicles)
     if opts.resume and not opts.tune:
         raise ConfigError("--resume continues a tuning run: it needs --tune")
     plant_files = config_files("plant", opts.plant_params)
@@ -185,7 +189,7 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
             tuner_over["out_dir"] = str(opts.tune_out)
         if opts.resume:
             tuner_over["resume"] = True
-        steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", 150)
+        steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", PAPER_STEPS)
         plant_over["max_steps"] = int(steps)
         tuner = NodeLaunch("tuner", ns, tuple(tuner_files), tuner_over, remaps)
     if mode == "lockstep":

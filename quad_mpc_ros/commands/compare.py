@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.episode import run_episode
     from ..core.mpc import MpcOptions
     from ..core.weights import resolve_weights
-    from ..core.tuning import atomic_write_text
+    from ..core.atomic import atomic_write_text
 
     if args.steps < 1:
         raise ValidationError(f"--steps must be >= 1, got {args.steps}")

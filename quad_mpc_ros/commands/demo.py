@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import names
 from ..core.episode import PAPER_STEPS
 
 CONTROL_TOPICS = ("odom", "cmd/wrench", "mpc/status", "mpc/perturbation", "mpc/predicted_path")
@@ -133,7 +134,7 @@ class Monitor:
         if recorder:
             for topic in CONTROL_TOPICS + ("/clock",):
                 infos = self.node.get_subscriptions_info_by_topic(self.node.resolve_topic_name(topic))
-                if not any(i.node_name == "mcap_recorder" for i in infos):
+                if not any(i.node_name == names.RECORDER_NODE for i in infos):
                     return False
         return True
 

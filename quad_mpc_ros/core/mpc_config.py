@@ -21,6 +21,7 @@ from pathlib import Path
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ..names import MPC_NODE
 from .errors import ConfigError
 from .estimator import EstimatorOptions
 from .mpc import MpcOptions
@@ -28,7 +29,7 @@ from .mpc import MpcOptions
 #: Parameter name -> EstimatorOptions field (``estimator.process_force`` -> ``process_force``).
 ESTIMATOR_PARAMETERS = {f"estimator.{f.name}": f.name for f in fields(EstimatorOptions)}
 #: Node name whose section of a parameter file configures the MPC.
-MPC_NODE_NAME = "mpc_guidance"
+MPC_NODE_NAME = MPC_NODE
 
 
 def flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -20,12 +20,14 @@ from ..core.estimator import EstimatorOptions
 from ..core.guidance import OdometryLimits
 from ..core.mpc import MPC, MpcOptions
 from ..core.trajectory import GuidanceTarget
+from ..core.linearize import METHODS
 from ..core.params import QuadParams
+from ..core.qp import BACKENDS, DEFAULT_BACKEND
 from ..core.weights import PAPER_LEARNED, validate_weights
 from . import common
 
-SOLVERS = ("daqp", "osqp")
-DISCRETIZATIONS = ("euler", "zoh")
+SOLVERS = BACKENDS  # the parameter's choices: core.qp is their one source
+DISCRETIZATIONS = METHODS  # likewise core.linearize
 _POSITIVE = {"max_setpoint_distance": (20.0, "carrot radius: the target is the goal clamped to this "
                                               "distance from the vehicle (m)"),
              "odom_timeout": (1.0, "wall s without odometry before the status is stale"),
@@ -62,7 +64,7 @@ def declare(node) -> MpcNodeConfig:
     d(node, "q_weights", PAPER_LEARNED.q.tolist(), "Q_i diagonal (12)", read_only=False)
     d(node, "r_weights", PAPER_LEARNED.r.tolist(), "R_i diagonal (4)", read_only=False)
     vehicle = common.vehicle_parameters(node, horizon=True)
-    solver = common.as_choice(d(node, "solver", "daqp", "QP back-end"), "solver", SOLVERS)
+    solver = common.as_choice(d(node, "solver", DEFAULT_BACKEND, "QP back-end"), "solver", SOLVERS)
     disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization",
                             DISCRETIZATIONS)
     options = mpc_options(node, solver, disc)

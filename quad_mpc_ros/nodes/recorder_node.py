@@ -43,6 +43,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from .. import names
 from ..mcap_io.graph_discovery import GraphSettler, pick_type_hash, plan_topic, policy_label
 from ..mcap_io.qos import profile_to_dict
 from ..mcap_io.reader import message_class
@@ -54,7 +55,7 @@ from ..ros_env import ensure_ament_prefix_path
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_SLICE_S = 0.1  # s: longest delay between a stop signal and finishing the file
-NODE_NAME = "mcap_recorder"
+NODE_NAME = names.RECORDER_NODE
 DRAIN_LIMIT = 256  # messages taken per callback beyond the first
 
 

@@ -44,6 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import names
 from ..mcap_io.reader import LogMessage, LogReader, McapLogError, TruncatedLogError, message_class
 from ..mcap_io.replay_schedule import (
     CLOCK_TOPIC,
@@ -55,7 +56,7 @@ from ..mcap_io.replay_schedule import (
 )
 from ..mcap_io.replay_settings import PARAMETER_DEFAULTS, ReplaySettings, cli_values, split_ros_args
 
-NODE_NAME = "mcap_replay"
+NODE_NAME = names.REPLAY_NODE
 WAIT_POLL_S = 0.02  # s between subscriber-count checks while waiting to start
 
 
