@@ -15,19 +15,22 @@ A service that does not answer within ``service_timeout`` s, an episode not comp
 ``episode_timeout`` wall s, or a missed step fails the attempt; after ``max_attempts`` the run
 fails (exit 1 with ``shutdown_on_finish``; the checkpoint of the finished iterations stays
 valid, ``resume: true`` continues it). The tuner needs a lockstep plant; give the plant
-``max_steps`` = ``episode_steps`` so it pauses between episodes (``quad-mpc bringup --tune``).
+``max_steps`` = ``episode_steps`` so it pauses between episodes, and ``autostart`` false so it
+flies nothing before the first ``reset`` (``quad-mpc bringup --tune`` sets both): the odometry of
+an episode the plant flew on its own is stamped 0..Nt like the tuner's and can be counted as it.
 
 Topics and services (relative): subscribes ``odom``; publishes ``fala/episode`` and
 ``fala/probabilities`` (transient-local; layouts in :mod:`.fala_messages`); offers ``fala/start``
-(start, or continue after a stop) and ``fala/stop`` (end after the current episode: the files
-are completed, the learned set flown once for ``summary.json``, the weights applied).
+(start, or continue after a stop) and ``fala/stop`` (end after the current batch of episodes,
+through ``run_tuning``'s ``should_stop``: the files are completed, the learned set flown once for
+``summary.json`` (``"stopped": true``), the weights applied).
 
 At the end the weights chosen by ``apply_weights`` (best | learned | none) are set on the MPC;
 with ``shutdown_on_finish`` the node then exits. SIGINT / SIGTERM abandon the current episode
 and exit 0 with an INFO line; the checkpoint stays consistent. ``out_dir`` empty (the default):
 ``runs/tune_ros`` in the root namespace, ``runs/tune_ros/<ns>`` in a namespace. ``vehicles``
 (namespaces relative to the tuner's, e.g. ``[uav1, uav2]``) fly ``batch`` (default: one per
-vehicle) weight sets at once, as ``quad-mpc tune --workers K`` evaluates a batch of K: same
+vehicle) weight sets at once, as ``quad-mpc tune --batch K`` evaluates a batch of K: same
 results. The parameters and their defaults are documented in ``config/tuner.yaml``.
 """
 from __future__ import annotations
@@ -47,7 +50,6 @@ from std_srvs.srv import Trigger
 
 from .. import names
 from ..core.episode import PAPER_STEPS
-from ..core.errors import CheckpointError
 from ..core.fala import REINFORCEMENTS, FalaConfig
 from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, load_checkpoint, run_tuning
 from ..core.weights import APPLY_CHOICES, choose_final_weights
@@ -80,7 +82,7 @@ class TunerNode(Node):
         self._names = automaton_names(self.config)
         self._evaluate = VehicleFleet([RosEpisodeEvaluator(
             self, mpc_node, self.episode_steps, self.target, self.service_timeout, self.episode_timeout,
-            self.max_attempts, self._stopping, vehicle) for vehicle in (self.vehicles or [""])])
+            self.max_attempts, self._closing_down, vehicle) for vehicle in (self.vehicles or [""])])
         self._pool = ThreadPoolExecutor(self.batch, "episode") if self.batch > 1 else None
         self._episode_pub = self.create_publisher(Float64MultiArray, names.FALA_EPISODE, MONITOR_QOS)
         self._prob_pub = self.create_publisher(Float64MultiArray, names.FALA_PROBABILITIES, LATCHED_QOS)
@@ -182,20 +184,16 @@ class TunerNode(Node):
             self.out_dir, self._evaluate, seed=self.seed, max_iterations=max_iterations,
             config=self.config, resume=resume, overwrite=self.overwrite and not resume,
             metadata={"evaluator": "ros", "steps": self.episode_steps, "target": self.target.tolist()},
-            on_iteration=self._on_iteration, workers=self.batch, executor=self._pool)
+            on_iteration=self._on_iteration, should_stop=self._stop_requested.is_set,
+            batch=self.batch, executor=self._pool)
 
     def _worker(self, resume: bool) -> None:
         code, log = 0, lambda: common.exit_logger(self, NODE_NAME)
         try:
-            try:
-                self.summary = self._run(resume, self.max_iterations)
-            except TuningStopped:
-                if self._closing.is_set() or not self.context.ok():
-                    raise
-                done = self._checkpoint_iterations()
-                self.get_logger().info(f"stopped after {done} iterations; completing the files")
-                self._stop_requested.clear()
-                self.summary = self._run(True, done)
+            self.summary = self._run(resume, self.max_iterations)
+            if self.summary.get("stopped"):  # fala/stop: run_tuning ended between batches
+                self.get_logger().info(f"stopped after {self.summary['iterations']} iterations; "
+                                       "files completed")
             self._finish()
             self.state = "finished"
         except Exception as exc:  # noqa: BLE001 - every end is logged, none is silent
@@ -215,15 +213,9 @@ class TunerNode(Node):
         if self.done is not None and not self._closing.is_set():
             self.done.set_result(code)
 
-    def _checkpoint_iterations(self) -> int:
-        """Iterations in the run's checkpoint; CheckpointError if there is none."""
-        ckpt = load_checkpoint(self.out_dir)
-        if ckpt is None:
-            raise CheckpointError(f"no checkpoint in {self.out_dir} to complete the files from")
-        return int(ckpt["iteration"])
-
-    def _stopping(self) -> bool:
-        return self._stop_requested.is_set() or self._closing.is_set() or not self.context.ok()
+    def _closing_down(self) -> bool:
+        """Abandon the episode in flight: node shutdown (fala/stop waits for the batch)."""
+        return self._closing.is_set() or not self.context.ok()
 
     # -- publishing and the end --------------------------------------------------------------
     def _on_iteration(self, info: IterationInfo) -> None:
