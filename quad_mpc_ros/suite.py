@@ -7,6 +7,7 @@ then SIGTERM, then SIGKILL, each after ``stop_timeout`` s, the recorder last.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -107,7 +108,8 @@ class NodeSuite:
         log = None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            log = open(self.log_dir / f"{name.replace('/', '_')}.log", "w")
+            # the NodeProc owns the handle: stop() closes it after the process has ended
+            log = open(self.log_dir / f"{name.replace('/', '_')}.log", "w")  # noqa: SIM115
         proc = subprocess.Popen(
             argv, env=None if self.env is None else dict(self.env), stdin=subprocess.DEVNULL,
             stdout=log, stderr=subprocess.STDOUT if log is not None else None,
@@ -135,7 +137,7 @@ class NodeSuite:
                 n.proc.wait()
             if n.log is not None:
                 n.log.close()
-        return {n.name: n.returncode for n in self.nodes}
+        return {n.name: n.proc.wait() for n in self.nodes}  # all ended: wait() is their exit code
 
     def _stop_group(self, nodes: list) -> None:
         """SIGINT, then SIGTERM, then SIGKILL to ``nodes``, each followed by stop_timeout s."""
@@ -146,16 +148,12 @@ class NodeSuite:
             for n in running:
                 n.stop_requested = True
                 n.killed = n.killed or sig == signal.SIGKILL
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     n.proc.send_signal(sig)
-                except ProcessLookupError:
-                    pass
             deadline = time.monotonic() + self.stop_timeout
             for n in running:
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     n.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
 
 
 class StopFlag:
@@ -175,12 +173,16 @@ class StopFlag:
 
 
 def child_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for node processes: ``AMENT_PREFIX_PATH`` covering this prefix, unbuffered."""
+    """Environment for node processes: ``AMENT_PREFIX_PATH`` covering this prefix, unbuffered,
+    single-threaded BLAS unless set (:func:`quad_mpc_ros.entry_points.single_thread_blas`: the
+    nodes run as ``python -m``, not through their entry points)."""
+    from .entry_points import single_thread_blas
     from .ros_env import ensure_ament_prefix_path
 
     env = dict(os.environ if base is None else base)
     ensure_ament_prefix_path(environ=env)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    single_thread_blas(env)
     return env
 
 
@@ -230,7 +232,8 @@ def supervise(suite: NodeSuite, duration: float | None = None, finishers: Sequen
                 break
             gone = suite.exited()
             if gone:
-                failed = [f"{n.name} {exit_description(n.returncode).replace('exit code', 'exited with code')}"
+                failed = [f"{n.name} "
+                          f"{exit_description(n.returncode).replace('exit code', 'exited with code')}"
                           for n in gone if not (n.name in finishers and n.returncode == 0)]
                 reason = "; ".join(failed) if failed else f"{gone[0].name} finished"
                 break

@@ -5,15 +5,20 @@ import argparse
 import json
 from pathlib import Path
 
+from ..core.episode import PAPER_STEPS
+from ..core.qp import BACKENDS, DEFAULT_BACKEND
+
 
 def register(subparsers) -> None:
+    """Add the ``simulate`` subcommand."""
     p = subparsers.add_parser(
         "simulate", help="run the paper scenario offline (no ROS) and write a summary and plots"
     )
     p.add_argument("--weights", default="paper-learned",
                    help="paper-learned, trial-and-error, or a weights YAML file")
-    p.add_argument("--steps", type=int, default=150, help="episode length Nt (default 150)")
-    p.add_argument("--solver", default="daqp", choices=["daqp", "osqp"], help="QP back-end")
+    p.add_argument("--steps", type=int, default=PAPER_STEPS,
+                   help=f"episode length Nt (default {PAPER_STEPS})")
+    p.add_argument("--solver", default=DEFAULT_BACKEND, choices=BACKENDS, help="QP back-end")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--offset-free", action=argparse.BooleanOptionalAction, default=False,
                    help="offset-free MPC: disturbance estimate + steady-state target (SPEC 11); "
@@ -22,11 +27,17 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Fly the episode, write summary.json and Figs. 3-6 into ``--out``; returns 0.
+
+    Raises:
+        ConfigError (a ValueError): ``--weights`` unknown or unreadable.
+        ValidationError (a ValueError): a bad ``--steps`` (run_episode).
+    """
     from ..core.episode import run_episode
     from ..core.mpc import MpcOptions
     from ..core.summary import episode_summary
     from ..core.weights import resolve_weights
-    from .. import plots
+    from ..plotting import paper
 
     ws = resolve_weights(args.weights)
     out = Path(args.out)
@@ -37,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
                "offset_free": bool(args.offset_free), **episode_summary(res)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     t = res.time
-    plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")
-    plots.plot_stage_cost(t[:-1], res.stage_costs, out / "fig4_stage_cost.png")
-    plots.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / "fig6_perturbations.png")
-    plots.plot_accumulated_error({ws.name: (t[1:], res.tracking_error)},
+    paper.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / "fig3_position.png")
+    paper.plot_stage_cost(t[:-1], res.stage_costs, out / "fig4_stage_cost.png")
+    paper.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / "fig6_perturbations.png")
+    paper.plot_accumulated_error({ws.name: (t[1:], res.tracking_error)},
                                  out / "fig5_accumulated_error.png")
     print(f"{ws.name}: cost {res.cost:.1f}, final error {summary['final_position_error_m']} m, "
           f"solve p50/p99 {summary['solve_time_ms']['p50']:.3f}/"

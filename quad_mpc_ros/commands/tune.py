@@ -263,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
             on_iteration=progress,
         )
     if not args.no_plots:
-        from ..plots_tuning import plot_cost, plot_fig2
+        from ..plotting.tuning import plot_cost, plot_fig2
 
         plot_fig2(args.out)
         plot_cost(args.out)

@@ -7,6 +7,7 @@ are read at each ``configure`` (:func:`build_loop`), since they can change in be
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -19,12 +20,14 @@ from ..core.estimator import EstimatorOptions
 from ..core.guidance import OdometryLimits
 from ..core.mpc import MPC, MpcOptions
 from ..core.trajectory import GuidanceTarget
+from ..core.linearize import METHODS
 from ..core.params import QuadParams
+from ..core.qp import BACKENDS, DEFAULT_BACKEND
 from ..core.weights import PAPER_LEARNED, validate_weights
 from . import common
 
-SOLVERS = ("daqp", "osqp")
-DISCRETIZATIONS = ("euler", "zoh")
+SOLVERS = BACKENDS  # the parameter's choices: core.qp is their one source
+DISCRETIZATIONS = METHODS  # likewise core.linearize
 _POSITIVE = {"max_setpoint_distance": (20.0, "carrot radius: the target is the goal clamped to this "
                                               "distance from the vehicle (m)"),
              "odom_timeout": (1.0, "wall s without odometry before the status is stale"),
@@ -61,8 +64,9 @@ def declare(node) -> MpcNodeConfig:
     d(node, "q_weights", PAPER_LEARNED.q.tolist(), "Q_i diagonal (12)", read_only=False)
     d(node, "r_weights", PAPER_LEARNED.r.tolist(), "R_i diagonal (4)", read_only=False)
     vehicle = common.vehicle_parameters(node, horizon=True)
-    solver = common.as_choice(d(node, "solver", "daqp", "QP back-end"), "solver", SOLVERS)
-    disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization", DISCRETIZATIONS)
+    solver = common.as_choice(d(node, "solver", DEFAULT_BACKEND, "QP back-end"), "solver", SOLVERS)
+    disc = common.as_choice(d(node, "discretization", "euler", "euler | zoh"), "discretization",
+                            DISCRETIZATIONS)
     options = mpc_options(node, solver, disc)
     val = {k: common.as_float(d(node, k, v, doc), k, positive=True) for k, (v, doc) in _POSITIVE.items()}
     publish = {k: bool(d(node, f"publish_{k}", True, f"publish mpc/{k} (only built while subscribed)"))
@@ -109,13 +113,19 @@ def build_loop(node, cfg: MpcNodeConfig) -> GuidanceLoop:
     try:
         mpc = MPC(cfg.vehicle, q, r, options=cfg.options)
         mpc.prepare()  # QP set-up now, not in the first constrained control step
-    except (ValueError, ImportError, np.linalg.LinAlgError) as exc:
+    except (ValueError, ImportError) as exc:  # WeightsError, ValidationError, LinAlgError: ValueErrors
         raise common.ConfigError(f"cannot set up the MPC: {exc}") from None
     source = GuidanceTarget(cfg.max_setpoint_distance, cfg.vehicle.dt, cfg.vehicle.horizon, cfg.world_frame)
     target = node.get_parameter("target").value
     if target is not None:
         source.set_goal(common.as_float_list(target, "target", (3, 4)))
     return GuidanceLoop(mpc, source, cfg.odom_limits)
+
+
+def guidance_target(loop: GuidanceLoop) -> GuidanceTarget:
+    """The target source of a loop made by :func:`build_loop` (a GuidanceTarget: goals and
+    trajectories; GuidanceLoop itself only needs the TargetSource Protocol)."""
+    return cast(GuidanceTarget, loop.source)
 
 
 def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResult:
@@ -129,20 +139,22 @@ def apply_changes(node, loop: GuidanceLoop | None, params) -> SetParametersResul
             r = common.as_float_list(new.get("r_weights", node.get_parameter("r_weights").value), "r_weights")
             if loop is not None:
                 loop.set_weights(q, r)
-                node.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}", throttle_duration_sec=2.0)
+                node.get_logger().info(f"weights set: q={q.tolist()}, r={r.tolist()}",
+                                       throttle_duration_sec=2.0)
             else:
                 validate_weights(q, r)
-    except (ValueError, np.linalg.LinAlgError) as exc:
+    except ValueError as exc:  # WeightsError, ValidationError and numpy/scipy's LinAlgError
         node.get_logger().warn(f"parameter change {sorted(new)} rejected: {exc}")
         return SetParametersResult(successful=False, reason=f"rejected: {exc}")
     if target is not None and loop is not None:
-        loop.source.set_goal(target)
+        guidance_target(loop).set_goal(target)
     return SetParametersResult(successful=True)
 
 
 def describe(loop: GuidanceLoop, cfg: MpcNodeConfig) -> str:
     """One log line about a configured loop."""
-    mpc, goal = loop.mpc, loop.source.goal
+    mpc, goal = loop.mpc, guidance_target(loop).goal
     return (f"MPC N={mpc.horizon}, T={mpc.dt} s, {cfg.solver}/{cfg.discretization}, "
-            f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, q={mpc.q.tolist()}, "
+            f"{'offset-free' if cfg.options.offset_free else 'paper mode (no estimator)'}, "
+            f"q={mpc.q.tolist()}, "
             f"r={mpc.r.tolist()}, goal {'none: hold on start' if goal is None else goal.tolist()}")

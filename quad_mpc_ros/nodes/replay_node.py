@@ -44,6 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .. import names
 from ..mcap_io.reader import LogMessage, LogReader, McapLogError, TruncatedLogError, message_class
 from ..mcap_io.replay_schedule import (
     CLOCK_TOPIC,
@@ -56,7 +57,7 @@ from ..mcap_io.replay_schedule import (
 from ..mcap_io.replay_settings import PARAMETER_DEFAULTS, ReplaySettings, cli_values, split_ros_args
 from . import common
 
-NODE_NAME = "mcap_replay"
+NODE_NAME = names.REPLAY_NODE
 WAIT_POLL_S = 0.02  # s between subscriber-count checks while waiting to start
 
 
@@ -200,6 +201,8 @@ class ReplayNode(Node):
         self.published += 1
 
     def _publish_clock(self, ns: int) -> None:
+        if self._clock_pub is None:  # replaying without /clock (callers check this too)
+            return
         clock = self._clock_type()
         clock.clock.sec, clock.clock.nanosec = divmod(int(ns), 1_000_000_000)
         self._clock_pub.publish(clock)
