@@ -63,10 +63,9 @@ class DaskCluster:
                 "--tls-key", str(key)]
 
     def _start(self, module: str, args: list[str], name: str) -> subprocess.Popen:
-        log = open(self.tmp / f"{name}.log", "wb")
-        proc = subprocess.Popen([sys.executable, "-m", module, *args], env=_env(), stdout=log,
-                                stderr=subprocess.STDOUT, cwd=self.tmp)
-        log.close()
+        with open(self.tmp / f"{name}.log", "wb") as log:  # the child keeps its own handle
+            proc = subprocess.Popen([sys.executable, "-m", module, *args], env=_env(), stdout=log,
+                                    stderr=subprocess.STDOUT, cwd=self.tmp)
         self.procs.append(proc)
         return proc
 

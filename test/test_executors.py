@@ -4,13 +4,13 @@ Dask clusters are separate processes on 127.0.0.1 (test/dask_helpers.py), closed
 """
 from __future__ import annotations
 
+import contextlib
 import socket
 import subprocess
 import sys
 import threading
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -91,9 +91,9 @@ def test_plain_tcp_off_loopback_warns_and_loopback_does_not(monkeypatch):
         raise ExecutorError("not connecting")
 
     monkeypatch.setattr(ex, "_dask_client", no_connect)
-    with pytest.warns(InsecureAddressWarning, match="non-loopback"):
-        with pytest.raises(ExecutorError, match="not connecting"):
-            open_executor("tcp://192.0.2.7:8786")
+    with (pytest.warns(InsecureAddressWarning, match="non-loopback"),
+          pytest.raises(ExecutorError, match="not connecting")):
+        open_executor("tcp://192.0.2.7:8786")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(ExecutorError, match="not connecting"):
@@ -119,7 +119,7 @@ def test_scenario_tasks_equal_the_direct_batch_cost(offset_free):
     assert len(set(direct)) == 3  # three different weight sets: the check can fail
     if offset_free:  # the tasks carry the options: not the paper mode's costs
         paper = [scenario_batch_cost(q, r, SHORT) for q, r in ws]
-        assert all(a != b for a, b in zip(direct, paper))
+        assert all(a != b for a, b in zip(direct, paper, strict=True))
 
 
 def test_dask_and_process_pool_give_bit_identical_costs(cluster):
@@ -210,10 +210,8 @@ def test_driver_killed_then_resumed_on_dask_equals_uninterrupted(cluster, tmp_pa
     try:
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline and not reached:
-            try:
+            with contextlib.suppress(ValueError, OSError, TypeError):  # not written yet
                 reached = load_checkpoint(out)["iteration"] >= 10
-            except (ValueError, OSError, TypeError):
-                pass  # not written yet
             time.sleep(0.01)
     finally:
         proc.kill()
@@ -232,11 +230,11 @@ def test_tls_with_generated_certificates(tmp_path, monkeypatch):
     try:
         assert c.address.startswith("tls://127.0.0.1:")
         ev, ws = ScenarioBatchEvaluator(SHORT), weights(2, seed=3)
-        with dask.config.set({"distributed.comm.tls.ca-file": str(ca),
-                              "distributed.comm.tls.client.cert": str(cert),
-                              "distributed.comm.tls.client.key": str(key)}):
-            with open_executor(c.address, timeout=20) as ex:  # Dask's standard TLS config
-                assert evaluate_many(ev, ws, ex) == evaluate_many(ev, ws)
+        with (dask.config.set({"distributed.comm.tls.ca-file": str(ca),
+                               "distributed.comm.tls.client.cert": str(cert),
+                               "distributed.comm.tls.client.key": str(key)}),
+              open_executor(c.address, timeout=20) as ex):  # Dask's standard TLS config
+            assert evaluate_many(ev, ws, ex) == evaluate_many(ev, ws)
         with pytest.raises(ExecutorError, match="tls:// needs certificates"):
             open_executor(c.address, timeout=2)  # no certificates configured: a clear error
     finally:

@@ -73,7 +73,7 @@ def test_evaluate_weights_and_summary():
     scs = load_suite("smoke")
     rows = evaluate_weights(TRIAL_AND_ERROR, scs)
     assert [r.scenario for r in rows] == [s.name for s in scs]
-    for row, sc in zip(rows, scs):
+    for row, sc in zip(rows, scs, strict=True):
         ep = run_scenario(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r, sc)
         assert row.cost == pytest.approx(ep.cost, rel=1e-9)
         assert row.max_angle == pytest.approx(np.abs(ep.states[:, 3:5]).max())

@@ -95,7 +95,7 @@ def reference_run(tmp_path_factory) -> Path:
 def test_run_writes_all_files_in_valid_formats(reference_run):
     out = reference_run
     summary = json.loads((out / SUMMARY_FILE).read_text())
-    assert SUMMARY_KEYS <= set(summary)
+    assert set(summary) >= SUMMARY_KEYS
     assert summary["converged"] is True and summary["seed"] == 7
     n = summary["iterations"]
     header, rows = read_rows(out / HISTORY_FILE)
@@ -296,7 +296,7 @@ def test_tune_command_with_real_episodes_writes_all_files(tmp_path, capsys):
     assert code == 0
     printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     summary = json.loads((out / SUMMARY_FILE).read_text())
-    assert SUMMARY_KEYS <= set(summary) and printed["iterations"] == summary["iterations"] == 3
+    assert set(summary) >= SUMMARY_KEYS and printed["iterations"] == summary["iterations"] == 3
     assert summary["metadata"] == {"evaluator": "episode", "steps": 8}
     header, rows = read_rows(out / HISTORY_FILE)
     assert header == HISTORY_COLUMNS and len(rows) == 3
