@@ -4,9 +4,14 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
-from concurrent.futures import Executor
 
-from ..core.executors import DEFAULT_EXECUTOR, SPEC_HELP, ProgressReporter, open_executor
+from ..core.executors import (
+    DEFAULT_EXECUTOR,
+    SPEC_HELP,
+    ProgressReporter,
+    ProjectExecutor,
+    open_executor,
+)
 
 
 def add_executor_option(parser: argparse.ArgumentParser) -> None:
@@ -18,7 +23,7 @@ def add_executor_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def open_from_args(args: argparse.Namespace) -> Executor:
+def open_from_args(args: argparse.Namespace) -> ProjectExecutor:
     """The executor of ``args.executor``; warnings (e.g. plain tcp:// off loopback) go to
     stderr as ``quad-mpc: warning: ...``."""
     with warnings.catch_warnings(record=True) as caught:

@@ -43,7 +43,8 @@ import warnings
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Protocol, Sequence, TextIO, runtime_checkable
+from typing import Any, Protocol, TextIO, runtime_checkable
+from collections.abc import Callable, Iterable, Sequence
 
 from .errors import ExecutorError
 
@@ -133,7 +134,16 @@ def address_warning(spec: ExecutorSpec) -> str | None:
 
 
 # ---- executors -----------------------------------------------------------------------------
-class SerialExecutor(Executor):
+class ProjectExecutor(Executor):
+    """What :func:`open_executor` returns: a ``concurrent.futures.Executor`` with a
+    ``description`` (its spec, for messages) and an optional ``progress`` reporter that
+    :func:`run_tasks` uses by default."""
+
+    description: str = ""
+    progress: ProgressReporter | None = None
+
+
+class SerialExecutor(ProjectExecutor):
     """Runs each task at submission, in the calling process (the reference placement)."""
 
     description = "serial"
@@ -148,13 +158,12 @@ class SerialExecutor(Executor):
         return future
 
 
-class _CancelOnError:
+class _CancelOnError(ProjectExecutor):
     """Leaving the ``with`` block on an exception (Ctrl-C, a failed task) cancels the work
     still queued instead of waiting for it."""
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.shutdown(wait=exc_type is None, cancel_futures=exc_type is not None)
-        return False
 
 
 @runtime_checkable
@@ -164,7 +173,7 @@ class Restartable(Protocol):
     def restart(self) -> None: ...
 
 
-class ProcessExecutor(_CancelOnError, Executor):
+class ProcessExecutor(_CancelOnError):
     """N local processes; :meth:`restart` after a kill.
 
     ``forkserver`` start method: safe next to the threads of a Dask client or a ROS node (a
@@ -207,7 +216,7 @@ def _probe_source() -> Callable[[], str]:
     return namespace["probe"]
 
 
-class DaskExecutor(_CancelOnError, Executor):
+class DaskExecutor(_CancelOnError):
     """A Dask ``Client.get_executor(pure=False)``; closes the client (and a private cluster).
 
     pure=False: identical submissions would otherwise be merged into one task. The Dask
@@ -296,7 +305,7 @@ def _check_workers(client: Any, spec: ExecutorSpec, timeout: float) -> None:
 
 
 def open_executor(spec: str | None = None, *, timeout: float = CONNECT_TIMEOUT,
-                  security: Any = None) -> Executor:
+                  security: Any = None) -> ProjectExecutor:
     """An Executor for ``spec`` (module docstring); use it as a context manager.
 
     timeout: seconds to reach a Dask scheduler and to see its first worker (no hang).
