@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     names = [ws.name for ws in loaded]  # set name, or the file's stem
     sets = [  # stems that collide (e.g. two learned_weights.yaml) are replaced by the paths
         WeightSet(spec if names.count(ws.name) > 1 else ws.name, ws.q, ws.r)
-        for spec, ws in zip(args.weights, loaded)
+        for spec, ws in zip(args.weights, loaded, strict=True)
     ]
     if not args.violation_tol >= 0:
         raise ValueError(f"--violation-tol must be >= 0, got {args.violation_tol}")

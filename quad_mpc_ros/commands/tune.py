@@ -202,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.fala import FalaConfig
     from ..core.tuning import (
         DEFAULT_MAX_ITERATIONS,
+        Evaluator,
         EpisodeEvaluator,
         SyntheticEvaluator,
         run_tuning,
@@ -232,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
     offset_free = bool(getattr(args, "offset_free", False))
     options = MpcOptions(offset_free=bool(offset_free))
     of_meta = {"offset_free": True} if offset_free else {}  # paper-mode checkpoints unchanged
+    evaluate: Evaluator
     if suite:
         from ..core.scenarios import ScenarioBatchEvaluator, load_suite
 

@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "tuners.json", json.dumps(doc, indent=1) + "\n")
     lines = ["tuner,seed,evaluation,cost,best_so_far"]
     for r in results:
-        for i, (c, b) in enumerate(zip(r.costs, r.best_trace), start=1):
+        for i, (c, b) in enumerate(zip(r.costs, r.best_trace, strict=True), start=1):
             lines.append(f"{r.name},{r.seed},{i},{c!r},{b!r}")
     atomic_write_text(out / "traces.csv", "\n".join(lines) + "\n")
     if not args.no_plots:

@@ -135,7 +135,8 @@ class Lockstep:
             return False
         self._published_at, self._graph = now, graph
         self._unanswered += 1
-        self.phase = Phase.PAUSED if self.config.max_steps and self.k >= self.config.max_steps else Phase.WAITING
+        at_limit = bool(self.config.max_steps) and self.k >= self.config.max_steps
+        self.phase = Phase.PAUSED if at_limit else Phase.WAITING
         return True
 
     def accepts(self, stamp_ns: int) -> bool:

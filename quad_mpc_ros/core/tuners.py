@@ -32,7 +32,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from concurrent.futures import Executor
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -102,7 +102,7 @@ class _Counter:
             raise RuntimeError("tuner exceeded its evaluation budget")
         weights = [(np.asarray(q, dtype=float), np.asarray(r, dtype=float)) for q, r in weights]
         costs = [float(c) for c in evaluate_many(self.evaluate, weights, self.executor)]
-        for (q, r), c in zip(weights, costs):
+        for (q, r), c in zip(weights, costs, strict=True):
             if not math.isfinite(c):
                 raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
             self.costs.append(c)
@@ -131,6 +131,7 @@ def _run(name: str, body: Callable[[_Counter, int], dict | None], evaluate: Eval
     wall = time.perf_counter() - t0
     if counter.left != 0:
         raise RuntimeError(f"tuner {name} used {len(counter.costs)} of {budget} evaluations")
+    assert counter.best is not None  # budget >= 1 evaluations were all made
     _, q, r = counter.best
     return TunerResult(name, seed, budget, np.array(counter.costs), q, r, wall, extra)
 
@@ -217,7 +218,7 @@ def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0, executor: Executo
             trials = [study.ask() for _ in range(min(int(batch), ev.left))]
             ks = [np.array([t.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
                   for t in trials]
-            for t, c in zip(trials, ev.many([_split(2.0 ** k) for k in ks])):
+            for t, c in zip(trials, ev.many([_split(2.0 ** k) for k in ks]), strict=True):
                 study.tell(t, c)
         return {"batch": int(batch)}
 

@@ -50,7 +50,8 @@ import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -191,7 +192,7 @@ class _RowWriter:
                 found = next(csv.reader(fh), None)
             if found != header:
                 raise ValueError(f"{path}: header does not match this run's columns")
-        self._fh = open(path, "a", newline="")
+        self._fh = open(path, "a", newline="")  # noqa: SIM115  (held for the run; close())
         self._writer = csv.writer(self._fh, lineterminator="\n")
 
     def write(self, row: list[Any]) -> None:
@@ -288,21 +289,23 @@ class _TuningRun:
 
         keys = [np.concatenate(w).tobytes() for w in weights]
         known = self.costs if self.costs is not None else {}
-        todo = {k: w for k, w in zip(keys, weights) if k not in known}
-        fresh = dict(zip(todo, evaluate_many(self.evaluate, list(todo.values()), self.executor)))
+        todo = {k: w for k, w in zip(keys, weights, strict=True) if k not in known}
+        values = evaluate_many(self.evaluate, list(todo.values()), self.executor)
+        fresh = dict(zip(todo, values, strict=True))
         if self.costs is not None:
             self.costs.update(fresh)
         return [fresh[k] if k in fresh else known[k] for k in keys]
 
     def record(self, step: FalaStep) -> None:
         """history.csv and probabilities.csv rows of ``step`` (each fsynced)."""
-        fala = self.fala
+        fala, best = self.fala, self.fala.best
+        assert best is not None  # set by the update that made ``step``
         q, r = fala.weights_for(step.indices)
         self.history.write(
             [step.iteration, _fmt(step.cost), _fmt(step.rc), _fmt(step.reward)]
             + [f"{w:g}" for w in np.concatenate([q, r])]
             + [_fmt(fala.min_max_probability), _fmt(step.j_min), _fmt(step.j_mean)]
-            + [_fmt(fala.best[2])]
+            + [_fmt(best[2])]
         )
         self.probs.write([step.iteration] + [f"{p:.6g}" for p in fala.probabilities.ravel()])
 
@@ -328,7 +331,8 @@ class _TuningRun:
         fala = self.fala
         k = min(self.settings["batch"], self.max_iterations - fala.iteration)
         batch = [fala.draw_indices() for _ in range(k)]
-        for idx, c in zip(batch, self.costs_of([fala.weights_for(i) for i in batch])):
+        costs = self.costs_of([fala.weights_for(i) for i in batch])
+        for idx, c in zip(batch, costs, strict=True):
             if not math.isfinite(c):
                 q, r = fala.weights_for(idx)
                 raise ValueError(f"evaluator returned a non-finite cost {c!r} for "
