@@ -264,7 +264,7 @@ def robustness_figure(out: Path, suite: str) -> dict[str, Any]:
 def tuners_figure(out: Path, settings: FigureSettings) -> dict[str, Any]:
     """Best cost against evaluations per tuner on the paper scenario (seeds 0..S-1)."""
     from .commands.tuners import plot_traces
-    from .core.tuners import available_tuners, run_tuner, summarise
+    from .core.tuner_comparison import available_tuners, run_tuner, summarise
 
     names = [n for n in settings.tuners if n in available_tuners()]
     evaluator = ScenarioBatchEvaluator([paper_scenario()])

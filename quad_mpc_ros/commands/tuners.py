@@ -6,7 +6,7 @@ Example::
     quad-mpc tuners --budget 100 --seeds 2 --scenarios train-small --out runs/tuners-train
     quad-mpc tuners --budget 200 --seeds 3 --scenarios train --executor process:2 --out runs/t
 
-Each tuner (:mod:`quad_mpc_ros.core.tuners`) gets the same evaluator, budget B (evaluations of a
+Each tuner (:mod:`quad_mpc_ros.core.tuner_comparison`) gets the same evaluator, budget B (evaluations of a
 weight set) and seeds 0..S-1. Default evaluator: the paper's single scenario (eq. 14 cost);
 ``--scenarios NAME``: the mean eq. 14 cost over that suite of ``config/scenarios.yaml`` (or of
 ``--scenarios-file FILE.yaml``), flown offset-free unless ``--no-offset-free``.
@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the comparison; prints the markdown table."""
     import sys
 
-    from ..core.tuners import TUNERS, available_tuners, markdown_table, run_tuner, summarise
+    from ..core.tuner_comparison import TUNERS, available_tuners, markdown_table, run_tuner, summarise
     from ._executor import open_from_args
     from ..core.tuning import atomic_write_text
 

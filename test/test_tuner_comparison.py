@@ -1,4 +1,4 @@
-"""Tuners at equal budgets (quad_mpc_ros.core.tuners) and the ``quad-mpc tuners`` command."""
+"""Tuners at equal budgets (quad_mpc_ros.core.tuner_comparison) and the ``quad-mpc tuners`` command."""
 from __future__ import annotations
 
 import json
@@ -8,7 +8,7 @@ import pytest
 
 from quad_mpc_ros.cli import main as cli_main
 from quad_mpc_ros.core.fala import FALA, FalaConfig
-from quad_mpc_ros.core.tuners import (
+from quad_mpc_ros.core.tuner_comparison import (
     TUNERS,
     TunerResult,
     available_tuners,
