@@ -18,7 +18,11 @@ import contextlib
 import json
 import sys
 import time
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:  # imported lazily at run time (a fast CLI start)
+    from ..core.fala import FalaConfig
+    from ..core.tuning import Evaluator
 
 # Settings that change the result: default value and type; None in args means "not given".
 _DEFAULTS: dict[str, Any] = {
@@ -43,6 +47,15 @@ def register(subparsers) -> None:
         description="Learn the MPC's Q/R weights with finite action-set learning automata, "
         "one full episode per iteration, until converged or --max-iterations.",
     )
+    _add_run_options(p)
+    add_executor_option(p)
+    _add_fala_options(p)
+    _add_evaluator_options(p)
+    p.set_defaults(func=run)
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """Output directory, seed, limits, resume/overwrite and the batch size."""
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     p.add_argument(
@@ -68,7 +81,10 @@ def register(subparsers) -> None:
         "--workers", type=int, default=None, dest="workers_alias", metavar="K",
         help="deprecated alias of --batch",
     )
-    add_executor_option(p)
+
+
+def _add_fala_options(p: argparse.ArgumentParser) -> None:
+    """The FALA settings: eq. 15 variant, eq. 17 learning rate, eq. 16 bound, convergence."""
     p.add_argument(
         "--reinforcement", choices=("paper", "spec"), default=None,
         help="eq. 15 variant: 'paper' (J_mean-J)/(J-J_min) (default) or 'spec' "
@@ -80,6 +96,10 @@ def register(subparsers) -> None:
         "--convergence-threshold", type=float, default=None,
         help="probability every automaton's best action must reach (0.95)",
     )
+
+
+def _add_evaluator_options(p: argparse.ArgumentParser) -> None:
+    """What each iteration flies (scenarios, offset-free), caching, plots, output."""
     p.add_argument(
         "--no-cache", action="store_true",
         help="re-fly weight sets already evaluated (results are identical; slower)",
@@ -106,7 +126,6 @@ def register(subparsers) -> None:
     p.add_argument("--evaluator", choices=("episode", "synthetic"), default=None,
                    help=argparse.SUPPRESS)
     p.add_argument("--synthetic-delay", type=float, default=0.0, help=argparse.SUPPRESS)
-    p.set_defaults(func=run)
 
 
 class ProgressLine:
@@ -197,34 +216,35 @@ def _closing(progress: ProgressLine | None):
             progress.close()
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run or resume the tuning; prints the summary as JSON on stdout."""
-    from ..core.fala import FalaConfig
-    from ..core.tuning import (
-        DEFAULT_MAX_ITERATIONS,
-        Evaluator,
-        EpisodeEvaluator,
-        SyntheticEvaluator,
-        run_tuning,
-    )
+def _max_iterations(s: dict[str, Any]) -> int:
+    """The resolved iteration limit (default DEFAULT_MAX_ITERATIONS); ValueError if negative."""
+    from ..core.tuning import DEFAULT_MAX_ITERATIONS
 
-    from ._executor import open_from_args
-
-    s = _resolve(args)
-    if s["steps"] < 1:
-        raise ValueError(f"--steps must be >= 1, got {s['steps']}")
     max_iterations = s["max_iterations"]
     if max_iterations is None:
         max_iterations = DEFAULT_MAX_ITERATIONS
     if max_iterations < 0:
         raise ValueError(f"--max-iterations must be >= 0, got {max_iterations}")
-    config = FalaConfig(
+    return int(max_iterations)
+
+
+def _fala_config(s: dict[str, Any]) -> FalaConfig:
+    """The FALA settings (eqs. 15-17) of the resolved options."""
+    from ..core.fala import FalaConfig
+
+    return FalaConfig(
         learning_rate=s["learning_rate"],
         reward_bound=s["reward_bound"],
         convergence_threshold=s["convergence_threshold"],
         reinforcement=s["reinforcement"],
     )
+
+
+def _evaluator(args: argparse.Namespace, s: dict[str, Any]) -> tuple[Evaluator, dict[str, Any]]:
+    """The evaluator (a scenario suite, the synthetic cost or the paper episode) and the
+    metadata a resume must match; ValueError for --scenarios-file without --scenarios."""
     from ..core.mpc import MpcOptions
+    from ..core.tuning import EpisodeEvaluator, SyntheticEvaluator
 
     suite = getattr(args, "scenarios", None)
     suites_file = getattr(args, "scenarios_file", None)
@@ -234,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
     options = MpcOptions(offset_free=bool(offset_free))
     of_meta = {"offset_free": True} if offset_free else {}  # paper-mode checkpoints unchanged
     evaluate: Evaluator
+    metadata: dict[str, Any]
     if suite:
         from ..core.scenarios import ScenarioBatchEvaluator, load_suite
 
@@ -248,21 +269,26 @@ def run(args: argparse.Namespace) -> int:
         evaluate = EpisodeEvaluator(steps=s["steps"],
                                     options={"options": options} if offset_free else {})
         metadata = {"evaluator": "episode", "steps": s["steps"], **of_meta}
+    return evaluate, metadata
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the tuning; prints the summary as JSON on stdout."""
+    from ..core.tuning import run_tuning
+    from ._executor import open_from_args
+
+    s = _resolve(args)
+    if s["steps"] < 1:
+        raise ValueError(f"--steps must be >= 1, got {s['steps']}")
+    max_iterations = _max_iterations(s)
+    config = _fala_config(s)
+    evaluate, metadata = _evaluator(args, s)
     progress = None if args.quiet else ProgressLine()
     with open_from_args(args) as executor, _closing(progress):
         summary = run_tuning(
-            args.out,
-            evaluate,
-            seed=s["seed"],
-            max_iterations=max_iterations,
-            config=config,
-            resume=args.resume,
-            overwrite=args.overwrite,
-            batch=s["batch"],
-            executor=executor,
-            cache=not args.no_cache,
-            metadata=metadata,
-            on_iteration=progress,
+            args.out, evaluate, seed=s["seed"], max_iterations=max_iterations, config=config,
+            resume=args.resume, overwrite=args.overwrite, batch=s["batch"], executor=executor,
+            cache=not args.no_cache, metadata=metadata, on_iteration=progress,
         )
     if not args.no_plots:
         from ..plotting.tuning import plot_cost, plot_fig2
