@@ -101,13 +101,12 @@ def plot_traces(results, path: Path) -> None:
     plt.close(fig)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the comparison; prints the markdown table."""
+def _tuner_names(args: argparse.Namespace) -> list[str]:
+    """Check the numeric options (turning the deprecated --workers into --executor) and
+    return the tuners to run; ValueError naming the bad option."""
     import sys
 
-    from ..core.tuner_comparison import TUNERS, available_tuners, markdown_table, run_tuner, summarise
-    from ._executor import open_from_args
-    from ..core.tuning import atomic_write_text
+    from ..core.tuner_comparison import TUNERS, available_tuners
 
     if args.budget < 1:
         raise ValueError(f"--budget must be >= 1, got {args.budget}")
@@ -132,33 +131,36 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--tuners: unknown tuner {n!r}; known: {sorted(TUNERS)}")
         if n not in avail:
             raise ValueError(f"--tuners: {n!r} needs a package that is not installed")
-    if args.scenarios_file is not None and args.scenarios is None:
-        raise ValueError("--scenarios-file needs --scenarios NAME (the suite in that file)")
-    offset_free = args.scenarios is not None if args.offset_free is None else args.offset_free
-    # fails early on a bad suite name
-    evaluate = make_evaluator(args.scenarios, args.steps, args.scenarios_file, offset_free)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    return list(names)
+
+
+def _run_all(args: argparse.Namespace, names: list[str], evaluate) -> list:
+    """Every tuner for every seed, one job at a time (each job's evaluations fan out on the
+    executor); a progress line per job unless --quiet."""
+    import sys
+
+    from ..core.tuner_comparison import run_tuner
+    from ._executor import open_from_args
+
     results = []
     with open_from_args(args) as executor:
-        for name in names:  # one job at a time; each job's evaluations fan out on the executor
+        for name in names:
             for seed in range(args.seeds):
                 r = run_tuner(name, evaluate, args.budget, seed, executor, args.tpe_batch)
                 results.append(r)
                 if not args.quiet:
                     print(f"tuners: {r.name} seed {r.seed}: best {r.best_cost:.4g} "
                           f"({r.wall_time_s:.0f} s)", file=sys.stderr, flush=True)
-    rows = summarise(results)
-    table = markdown_table(rows)
-    setting = ("paper scenario" if args.scenarios is None else f"suite {args.scenarios!r}")
-    header = (f"Best cost found (eq. 14, {setting}) after B/10, B/2, B evaluations, "
-              f"mean ± sd over {args.seeds} seed(s); B = {args.budget}.\n\n")
-    atomic_write_text(out / "tuners.md", header + table)
-    doc = {"budget": args.budget, "seeds": args.seeds, "scenarios": args.scenarios,
-           "scenarios_file": args.scenarios_file, "offset_free": bool(offset_free),
-           "steps": args.steps if args.scenarios is None else None, "tuners": names,
-           "tpe_batch": args.tpe_batch,
-           "table": rows, "runs": [_result_dict(r) for r in results]}
+    return results
+
+
+def _write_outputs(out: Path, args: argparse.Namespace, doc: dict, results: list,
+                   text: str) -> None:
+    """tuners.md (``text``), tuners.json (``doc`` and every run), traces.csv, tuners.png."""
+    from ..core.atomic import atomic_write_text
+
+    atomic_write_text(out / "tuners.md", text)
+    doc = {**doc, "runs": [_result_dict(r) for r in results]}
     atomic_write_text(out / "tuners.json", json.dumps(doc, indent=1) + "\n")
     lines = ["tuner,seed,evaluation,cost,best_so_far"]
     for r in results:
@@ -167,5 +169,30 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "traces.csv", "\n".join(lines) + "\n")
     if not args.no_plots:
         plot_traces(results, out / "tuners.png")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the comparison; prints the markdown table."""
+    from ..core.tuner_comparison import markdown_table, summarise
+
+    names = _tuner_names(args)
+    if args.scenarios_file is not None and args.scenarios is None:
+        raise ValueError("--scenarios-file needs --scenarios NAME (the suite in that file)")
+    offset_free = args.scenarios is not None if args.offset_free is None else args.offset_free
+    # fails early on a bad suite name
+    evaluate = make_evaluator(args.scenarios, args.steps, args.scenarios_file, offset_free)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = _run_all(args, names, evaluate)
+    rows = summarise(results)
+    table = markdown_table(rows)
+    setting = ("paper scenario" if args.scenarios is None else f"suite {args.scenarios!r}")
+    header = (f"Best cost found (eq. 14, {setting}) after B/10, B/2, B evaluations, "
+              f"mean ± sd over {args.seeds} seed(s); B = {args.budget}.\n\n")
+    doc = {"budget": args.budget, "seeds": args.seeds, "scenarios": args.scenarios,
+           "scenarios_file": args.scenarios_file, "offset_free": bool(offset_free),
+           "steps": args.steps if args.scenarios is None else None, "tuners": names,
+           "tpe_batch": args.tpe_batch, "table": rows}
+    _write_outputs(out, args, doc, results, header + table)
     print(header + table, end="")
     return 0
