@@ -338,3 +338,20 @@ def test_tuners_with_scenarios_file(tmp_path):
                                load_suite("windy", _suites_file(tmp_path)),
                                options=MpcOptions(offset_free=True))
     assert run["best_cost"] == pytest.approx(want, rel=1e-9)
+
+
+@pytest.mark.parametrize("field_name, value", [("n_waypoints", True), ("steps", True),
+                                               ("n_waypoints", 2.5), ("steps", 0)])
+def test_generator_ranges_reject_bools_and_non_integers(field_name, value):
+    from quad_mpc_ros.core.errors import ValidationError
+
+    with pytest.raises(ValidationError, match=field_name):
+        GeneratorRanges(**{field_name: value})
+    GeneratorRanges(**{field_name: 3})  # an integer is accepted
+
+
+def test_load_suite_unknown_name_is_a_config_error():
+    from quad_mpc_ros.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="not found"):
+        load_suite("no-such-suite")

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the robustness evaluation; prints the markdown table."""
     from ..core.robustness import evaluate_weights, markdown_table, summarise_metrics
     from ..core.scenarios import load_suite
-    from ..core.tuning import atomic_write_text
+    from ..core.atomic import atomic_write_text
     from ..core.weights import WeightSet, resolve_weights
     from ._executor import open_from_args
 

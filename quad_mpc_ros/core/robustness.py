@@ -31,6 +31,7 @@ from .episode import EpisodeResult
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
 from .scenarios import Scenario, run_scenario
+from .errors import ValidationError
 from .weights import WeightSet
 
 SUCCESS_RADIUS = 0.2  # m
@@ -65,7 +66,7 @@ def holds(result: EpisodeResult, dt: float, radius: float = SUCCESS_RADIUS,
           hold_time: float = HOLD_TIME) -> bool:
     """True if not diverged and e(t) <= radius (m) for the last hold_time (s) of the episode."""
     if radius <= 0 or hold_time < 0 or dt <= 0:
-        raise ValueError("radius and dt must be > 0, hold_time >= 0")
+        raise ValidationError("radius and dt must be > 0, hold_time >= 0")
     if result.diverged or len(result.tracking_error) < result.steps:
         return False
     n = max(1, int(round(hold_time / dt)))
@@ -79,7 +80,7 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
                     violation_tol: float = VIOLATION_TOL) -> EpisodeMetrics:
     """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12)."""
     if not violation_tol >= 0:
-        raise ValueError(f"violation_tol must be >= 0, got {violation_tol!r}")
+        raise ValidationError(f"violation_tol must be >= 0, got {violation_tol!r}")
     lim = params.limits
     s = result.states[1:]
     ang = np.abs(s[:, 3:5]) if len(s) else np.zeros((0, 2))
@@ -137,7 +138,7 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
     same on every executor.
     """
     if not scenarios:
-        raise ValueError("scenarios must not be empty")
+        raise ValidationError("scenarios must not be empty")
     if executor is not None:
         from .executors import run_tasks
 
@@ -155,7 +156,7 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
 def summarise_metrics(rows: Sequence[EpisodeMetrics]) -> dict:
     """Aggregate rows of one weight set (module docstring); JSON-friendly."""
     if not rows:
-        raise ValueError("rows must not be empty")
+        raise ValidationError("rows must not be empty")
     cost = np.array([r.cost for r in rows])
     max_ang = np.array([r.max_angle for r in rows])
     fin = max_ang[np.isfinite(max_ang)]

@@ -36,6 +36,8 @@ from .episode import PAPER_START, PAPER_STEPS, PAPER_TARGET, EpisodeResult, hove
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
 from .reference import Reference
+from .errors import ConfigError, ValidationError
+from .validation import integer, positive_int
 
 GUST_COMPONENTS = 5
 TARGET_KINDS = ("fixed", "waypoints", "circle")
@@ -46,7 +48,7 @@ SCENARIOS_FILE = "scenarios.yaml"
 def _vec(v: Any, n: int, name: str) -> tuple[float, ...]:
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+        raise ValidationError(f"{name} must be {n} finite numbers, got {v!r}")
     return tuple(float(x) for x in a)
 
 
@@ -70,19 +72,19 @@ class TargetSpec:
 
     def __post_init__(self) -> None:
         if self.kind not in TARGET_KINDS:
-            raise ValueError(f"target kind must be one of {TARGET_KINDS}, got {self.kind!r}")
+            raise ValidationError(f"target kind must be one of {TARGET_KINDS}, got {self.kind!r}")
         pts = tuple(_vec(p, 3, "target points") for p in self.points)
         if not pts:
-            raise ValueError("target points must not be empty")
+            raise ValidationError("target points must not be empty")
         object.__setattr__(self, "points", pts)
         for name in ("dwell", "period"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"target {name} must be finite and > 0 (s), got {v!r}")
+                raise ValidationError(f"target {name} must be finite and > 0 (s), got {v!r}")
         if not (math.isfinite(self.radius) and self.radius >= 0):
-            raise ValueError(f"target radius must be finite and >= 0 (m), got {self.radius!r}")
+            raise ValidationError(f"target radius must be finite and >= 0 (m), got {self.radius!r}")
         if not math.isfinite(self.yaw):
-            raise ValueError(f"target yaw must be finite, got {self.yaw!r}")
+            raise ValidationError(f"target yaw must be finite, got {self.yaw!r}")
 
     def at(self, t: float) -> np.ndarray:
         """(4,) target [x, y, z (m), yaw (rad)] at time t (s)."""
@@ -132,7 +134,7 @@ class Wind:
     def __post_init__(self) -> None:
         object.__setattr__(self, "force", _vec(self.force, 3, "wind force"))
         if not (math.isfinite(self.gust_std) and self.gust_std >= 0):
-            raise ValueError(f"wind gust_std must be finite and >= 0 (N), got {self.gust_std!r}")
+            raise ValidationError(f"wind gust_std must be finite and >= 0 (N), got {self.gust_std!r}")
 
     @property
     def active(self) -> bool:
@@ -169,7 +171,7 @@ class Mismatch:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"mismatch {f.name} must be finite and > 0, got {v!r}")
+                raise ValidationError(f"mismatch {f.name} must be finite and > 0, got {v!r}")
 
     @property
     def active(self) -> bool:
@@ -205,7 +207,7 @@ class SensorNoise:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"sensor noise {f.name} must be finite and >= 0, got {v!r}")
+                raise ValidationError(f"sensor noise {f.name} must be finite and >= 0, got {v!r}")
 
     @property
     def active(self) -> bool:
@@ -247,13 +249,10 @@ class Scenario:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _vec(self.start, 3, "scenario start"))
-        if isinstance(self.steps, bool) or int(self.steps) != self.steps or self.steps < 1:
-            raise ValueError(f"scenario steps must be a positive integer, got {self.steps!r}")
-        object.__setattr__(self, "steps", int(self.steps))
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"scenario seed must be a non-negative integer, got {self.seed!r}")
+        object.__setattr__(self, "steps", positive_int(self.steps, "scenario steps"))
+        integer(self.seed, "scenario seed", minimum=0)
         if not math.isfinite(self.start_yaw):
-            raise ValueError(f"scenario start_yaw must be finite, got {self.start_yaw!r}")
+            raise ValidationError(f"scenario start_yaw must be finite, got {self.start_yaw!r}")
 
     @property
     def x0(self) -> np.ndarray:
@@ -297,11 +296,11 @@ class Scenario:
 
 def _only(d: Mapping[str, Any], cls: type, what: str) -> dict[str, Any]:
     if not isinstance(d, Mapping):
-        raise ValueError(f"{what} must be a mapping, got {d!r}")
+        raise ConfigError(f"{what} must be a mapping, got {d!r}")
     names = {f.name for f in fields(cls)}
     unknown = set(d) - names
     if unknown:
-        raise ValueError(f"unknown {what} key(s): {sorted(unknown)} (allowed: {sorted(names)})")
+        raise ConfigError(f"unknown {what} key(s): {sorted(unknown)} (allowed: {sorted(names)})")
     return dict(d)
 
 
@@ -354,25 +353,23 @@ class GeneratorRanges:
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         kw = self.kind_weights
         if len(kw) != 3 or min(kw) < 0 or sum(kw) <= 0:
-            raise ValueError(f"kind_weights must be 3 non-negative weights, got {self.kind_weights}")
+            raise ValidationError(f"kind_weights must be 3 non-negative weights, got {self.kind_weights}")
         if len(self.noise_max) != 4 or min(self.noise_max) < 0:
-            raise ValueError(f"noise_max must be 4 non-negative stds, got {self.noise_max}")
+            raise ValidationError(f"noise_max must be 4 non-negative stds, got {self.noise_max}")
         for name in ("start_distance", "circle_radius", "circle_period"):
             lo, hi = getattr(self, name)
             if not (0 <= lo <= hi and math.isfinite(hi)):
-                raise ValueError(f"{name} must be (min, max) with 0 <= min <= max, got {(lo, hi)}")
+                raise ValidationError(f"{name} must be (min, max) with 0 <= min <= max, got {(lo, hi)}")
         for name in ("mass", "inertia", "drag"):
             v = getattr(self, name)
             if not (0 <= v < 1):
-                raise ValueError(f"{name} deviation must be in [0, 1), got {v!r}")
+                raise ValidationError(f"{name} deviation must be in [0, 1), got {v!r}")
         if not (0 <= self.noise_probability <= 1):
-            raise ValueError(f"noise_probability must be in [0, 1], got {self.noise_probability}")
+            raise ValidationError(f"noise_probability must be in [0, 1], got {self.noise_probability}")
         if self.box <= 0 or self.wind_force < 0 or self.gust_std < 0:
-            raise ValueError("box must be > 0, wind_force and gust_std >= 0")
-        if int(self.n_waypoints) != self.n_waypoints or self.n_waypoints < 1:
-            raise ValueError(f"n_waypoints must be a positive integer, got {self.n_waypoints!r}")
-        if int(self.steps) != self.steps or self.steps < 1:
-            raise ValueError(f"steps must be a positive integer, got {self.steps!r}")
+            raise ValidationError("box must be > 0, wind_force and gust_std >= 0")
+        positive_int(self.n_waypoints, "n_waypoints")  # bools rejected (issue 14)
+        positive_int(self.steps, "steps")
 
 
 def _draw_scenario(rng: np.random.Generator, r: GeneratorRanges, name: str, dt: float) -> Scenario:
@@ -417,12 +414,10 @@ def generate_scenarios(
     split ``"train"`` and ``"held-out"`` use disjoint random streams of the same seed, and the
     first k scenarios of a split do not depend on n. Names are ``<split>-<index>``.
     """
-    if isinstance(n, bool) or int(n) != n or n < 0:
-        raise ValueError(f"n must be a non-negative integer, got {n!r}")
+    integer(n, "n", minimum=0)
     if split not in SPLITS:
-        raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise ValidationError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
+    integer(seed, "seed", minimum=0)
     rng = np.random.default_rng([int(seed), SPLITS[split]])
     return tuple(_draw_scenario(rng, ranges, f"{split}-{i}", params.dt) for i in range(int(n)))
 
@@ -436,7 +431,7 @@ def _suites_doc(path: str | os.PathLike | None) -> dict[str, Any]:
     with open(path) as fh:
         doc = yaml.safe_load(fh)
     if not isinstance(doc, dict) or not isinstance(doc.get("suites"), dict):
-        raise ValueError(f"{path}: expected a mapping with a 'suites' section")
+        raise ConfigError(f"{path}: expected a mapping with a 'suites' section")
     return doc
 
 
@@ -455,14 +450,14 @@ def load_suite(name: str, path: str | os.PathLike | None = None) -> tuple[Scenar
     doc = _suites_doc(path)
     suites = doc["suites"]
     if name not in suites:
-        raise ValueError(f"scenario suite {name!r} not found; known: {sorted(suites)}")
+        raise ConfigError(f"scenario suite {name!r} not found; known: {sorted(suites)}")
     spec = suites[name]
     if not isinstance(spec, dict):
-        raise ValueError(f"suite {name!r} must be a mapping")
+        raise ConfigError(f"suite {name!r} must be a mapping")
     if "scenarios" in spec:
         items = spec["scenarios"]
         if not isinstance(items, list) or not items:
-            raise ValueError(f"suite {name!r}: 'scenarios' must be a non-empty list")
+            raise ConfigError(f"suite {name!r}: 'scenarios' must be a non-empty list")
         return tuple(scenario_from_dict(d) for d in items)
     if "generate" in spec:
         gen = dict(spec["generate"])
@@ -475,10 +470,10 @@ def load_suite(name: str, path: str | os.PathLike | None = None) -> tuple[Scenar
         n = gen.pop("n")
         split = gen.pop("split", "train")
         if gen:
-            raise ValueError(f"suite {name!r}: unknown generate key(s) {sorted(gen)}")
+            raise ConfigError(f"suite {name!r}: unknown generate key(s) {sorted(gen)}")
         rr = GeneratorRanges(**_only(ranges, GeneratorRanges, "generator ranges"))
         return generate_scenarios(n, seed, split, rr)
-    raise ValueError(f"suite {name!r} needs 'scenarios' or 'generate'")
+    raise ConfigError(f"suite {name!r} needs 'scenarios' or 'generate'")
 
 
 # ---- running ---------------------------------------------------------------------------------
@@ -495,7 +490,7 @@ def run_scenario(
     mpc: an MPC to reuse (its model must be ``params``'s; its weights are set to (q, r)).
     """
     if mpc is not None and mpc.params != params:
-        raise ValueError("mpc must be built on the nominal params (the model stays nominal)")
+        raise ValidationError("mpc must be built on the nominal params (the model stays nominal)")
     return run_episode(q, r, options=options, mpc=mpc, **scenario.episode_kwargs(params))
 
 
@@ -511,7 +506,7 @@ def scenario_batch_cost(
 
     options: MPC options when no ``mpc`` is given (e.g. ``MpcOptions(offset_free=True)``)."""
     if len(scenarios) == 0:
-        raise ValueError("scenarios must not be empty")
+        raise ValidationError("scenarios must not be empty")
     costs = [run_scenario(q, r, s, mpc=mpc, params=params, options=options).cost
              for s in scenarios]
     return float(np.mean(costs))
@@ -551,7 +546,7 @@ class ScenarioBatchEvaluator:
                  options: MpcOptions = MpcOptions(), executor: Any = None) -> None:
         self.scenarios = tuple(scenarios)
         if not self.scenarios:
-            raise ValueError("scenarios must not be empty")
+            raise ValidationError("scenarios must not be empty")
         self.params = params
         self.options = options
         self.executor = executor

@@ -37,6 +37,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .fala import FALA, FalaConfig
+from .errors import ValidationError
+from .validation import integer, positive_int
 from .weights import N_Q, N_R
 
 Evaluator = Callable[[np.ndarray, np.ndarray], float]
@@ -71,7 +73,7 @@ class TunerResult:
     def best_after(self, n: int) -> float:
         """Best cost after the first ``n`` evaluations (1 <= n <= budget)."""
         if not 1 <= n <= self.budget:
-            raise ValueError(f"n must be in [1, {self.budget}], got {n}")
+            raise ValidationError(f"n must be in [1, {self.budget}], got {n}")
         return float(self.costs[:n].min())
 
 
@@ -104,7 +106,7 @@ class _Counter:
         costs = [float(c) for c in evaluate_many(self.evaluate, weights, self.executor)]
         for (q, r), c in zip(weights, costs, strict=True):
             if not math.isfinite(c):
-                raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
+                raise ValidationError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
             self.costs.append(c)
             if self.best is None or c < self.best[0]:
                 self.best = (c, q.copy(), r.copy())
@@ -112,10 +114,7 @@ class _Counter:
 
 
 def _check(budget: int, seed: int) -> tuple[int, int]:
-    for name, v, lo in (("budget", budget, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or int(v) != v or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    return int(budget), int(seed)
+    return positive_int(budget, "budget"), integer(seed, "seed", minimum=0)
 
 
 def _split(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -208,8 +207,7 @@ def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0, executor: Executo
 
     from .fala import AUTOMATON_NAMES
 
-    if isinstance(batch, bool) or int(batch) != batch or batch < 1:
-        raise ValueError(f"batch must be a positive integer, got {batch!r}")
+    positive_int(batch, "batch")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     def body(ev: _Counter, s: int) -> dict:
@@ -261,7 +259,7 @@ def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0,
     ``executor`` (None: here; the results do not depend on it). tpe_batch: TPE's ask batch
     (part of TPE's algorithm, see :func:`tpe_tuner`)."""
     if name not in TUNERS:
-        raise ValueError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
+        raise ValidationError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
     if name == "tpe":
         return tpe_tuner(evaluate, budget, seed, executor, tpe_batch)
     return TUNERS[name](evaluate, budget, seed, executor=executor)
@@ -279,10 +277,10 @@ def summarise(results: list[TunerResult]) -> list[dict]:
     one seed).
     """
     if not results:
-        raise ValueError("results must not be empty")
+        raise ValidationError("results must not be empty")
     budgets = {r.budget for r in results}
     if len(budgets) != 1:
-        raise ValueError(f"all results must share one budget, got {sorted(budgets)}")
+        raise ValidationError(f"all results must share one budget, got {sorted(budgets)}")
     budget = budgets.pop()
     rows = []
     for name in dict.fromkeys(r.name for r in results):
