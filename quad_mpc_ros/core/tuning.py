@@ -59,6 +59,8 @@ from .fala import AUTOMATON_NAMES, FALA, FalaConfig, FalaStep
 from .params import QuadParams
 from .weights import PAPER_LEARNED, WeightSet, save_weights
 from .atomic import atomic_write_text  # noqa: F401  (also used by the commands)
+from .errors import CheckpointError, ValidationError
+from .validation import integer, positive_int
 
 HISTORY_FILE = "history.csv"
 PROBABILITIES_FILE = "probabilities.csv"
@@ -135,13 +137,14 @@ class SyntheticEvaluator:
         w = np.concatenate([np.asarray(q, float), np.asarray(r, float)])
         t = np.concatenate([self.target_q, self.target_r])
         if w.shape != t.shape:
-            raise ValueError(f"weights must have {t.size} entries, got {w.size}")
+            raise ValidationError(f"weights must have {t.size} entries, got {w.size}")
         return float(np.sum((np.log2(1.0 + w) - np.log2(1.0 + t)) ** 2))
 
 
 # ---- files ---------------------------------------------------------------------------------
 def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
-    """The checkpoint in ``out_dir`` as a dict, or None if there is none."""
+    """The checkpoint in ``out_dir`` as a dict, or None if there is none; raises
+    CheckpointError for a file that is not valid JSON or not a tuning checkpoint."""
     path = Path(out_dir) / CHECKPOINT_FILE
     if not path.is_file():
         return None
@@ -149,9 +152,9 @@ def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
         try:
             ckpt = json.load(fh)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: not valid JSON ({exc})") from None
+            raise CheckpointError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(ckpt, dict) or ckpt.get("version") not in (1, CHECKPOINT_VERSION):
-        raise ValueError(f"{path}: not a version-{CHECKPOINT_VERSION} tuning checkpoint")
+        raise CheckpointError(f"{path}: not a version-{CHECKPOINT_VERSION} tuning checkpoint")
     if ckpt["version"] == 1:  # version 1 named the batch size "workers"
         settings = dict(ckpt.get("settings") or {})
         settings["batch"] = settings.pop("workers", 1)
@@ -160,14 +163,15 @@ def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
 
 
 def _truncate_rows(path: Path, n_rows: int) -> None:
-    """Keep the header and the first ``n_rows`` complete rows of a CSV file, drop the rest."""
+    """Keep the header and the first ``n_rows`` complete rows of a CSV file, drop the rest;
+    CheckpointError if it has fewer rows than the checkpoint needs."""
     with open(path, "rb") as fh:
         data = fh.read()
     pos, lines = 0, 0
     while lines < n_rows + 1:
         nl = data.find(b"\n", pos)
         if nl < 0:
-            raise ValueError(
+            raise CheckpointError(
                 f"{path}: has {max(lines - 1, 0)} complete rows, the checkpoint needs {n_rows}"
             )
         pos, lines = nl + 1, lines + 1
@@ -191,7 +195,7 @@ class _RowWriter:
             with open(path, newline="") as fh:
                 found = next(csv.reader(fh), None)
             if found != header:
-                raise ValueError(f"{path}: header does not match this run's columns")
+                raise CheckpointError(f"{path}: header does not match this run's columns")
         self._fh = open(path, "a", newline="")  # noqa: SIM115  (held for the run; close())
         self._writer = csv.writer(self._fh, lineterminator="\n")
 
@@ -220,13 +224,6 @@ class IterationInfo:
     wall_time_s: float
 
 
-def _count_arg(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or int(value) != value or value < low:
-        kind = "non-negative" if low == 0 else "positive"
-        raise ValueError(f"{name} must be a {kind} integer, got {value!r}")
-    return int(value)
-
-
 def _settings(seed: int, batch: int, config: FalaConfig, metadata: Mapping[str, Any]) -> dict:
     """What a checkpoint must match to be resumed: the algorithm's settings (not placement)."""
     return {
@@ -238,16 +235,16 @@ def _settings(seed: int, batch: int, config: FalaConfig, metadata: Mapping[str, 
 
 
 def _restore(out: Path, settings: dict, resume: bool, overwrite: bool) -> dict | None:
-    """The checkpoint to continue (None: fresh start); ValueError if it conflicts."""
+    """The checkpoint to continue (None: fresh start); CheckpointError if it conflicts."""
     ckpt = load_checkpoint(out) if resume or not overwrite else None
     if ckpt is not None and not resume:
-        raise ValueError(
+        raise CheckpointError(
             f"out {out} already holds a tuning run; pass resume to continue it or overwrite"
         )
     if ckpt is not None:
         for key in ("seed", "batch", "fala", "metadata"):
             if ckpt["settings"].get(key) != settings[key]:
-                raise ValueError(
+                raise CheckpointError(
                     f"{key} {settings[key]!r} differs from the checkpoint's "
                     f"{ckpt['settings'].get(key)!r} (resume with the same settings)"
                 )
@@ -335,7 +332,7 @@ class _TuningRun:
         for idx, c in zip(batch, costs, strict=True):
             if not math.isfinite(c):
                 q, r = fala.weights_for(idx)
-                raise ValueError(f"evaluator returned a non-finite cost {c!r} for "
+                raise ValidationError(f"evaluator returned a non-finite cost {c!r} for "
                                  f"q={q.tolist()}, r={r.tolist()}")
             step = fala.update(c, idx)
             self.record(step)
@@ -370,6 +367,25 @@ class _TuningRun:
         return summary
 
 
+def _batch_size(batch: int | None, workers: int | None) -> int:
+    """``batch``, or its deprecated alias ``workers`` (default 1); ValidationError if both
+    are given and differ, or the value is not a positive integer."""
+    if workers is not None and batch is not None and workers != batch:
+        raise ValidationError("give batch only (workers is its deprecated alias)")
+    if batch is None:
+        batch = 1 if workers is None else workers
+    return positive_int(batch, "batch")
+
+
+def _prepare_dir(out_dir: str | os.PathLike) -> Path:
+    """Create ``out_dir`` and remove temp files a killed run left by an atomic write."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):
+        stale.unlink(missing_ok=True)
+    return out
+
+
 def run_tuning(
     out_dir: str | os.PathLike,
     evaluate: Evaluator | None = None,
@@ -397,26 +413,20 @@ def run_tuning(
     None = here); not saved, and it does not change any result.
     seed: seeds the automata's generator. resume: continue from ``out_dir/checkpoint.json``
     (a fresh start when there is none); the seed, batch, FALA config and ``metadata`` (e.g.
-    the evaluator's settings) must match the checkpoint's, else ValueError.
+    the evaluator's settings) must match the checkpoint's, else CheckpointError.
     overwrite: allow a fresh start in a directory that already holds a checkpoint.
     should_stop: polled before every batch; when it returns True the loop ends there, the
     learned weights and summary are written (``"stopped": true``) and the checkpoint stays
     resumable. workers: deprecated alias of ``batch``. The executor may also be a thread
     pool (e.g. one episode per simulated ROS vehicle); it is not shut down here. See the module
-    docstring for the files.
+    docstring for the files. Raises ValidationError for bad counts or a non-finite cost,
+    CheckpointError for a checkpoint that is unreadable, conflicts or is in the way.
     """
-    if workers is not None and batch is not None and workers != batch:
-        raise ValueError("give batch only (workers is its deprecated alias)")
-    if batch is None:
-        batch = 1 if workers is None else workers
-    batch = _count_arg("batch", batch, 1)
-    max_iterations = _count_arg("max_iterations", max_iterations, 0)
-    seed = _count_arg("seed", seed, 0)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    batch = _batch_size(batch, workers)
+    max_iterations = integer(max_iterations, "max_iterations", minimum=0)
+    seed = integer(seed, "seed", minimum=0)
+    out = _prepare_dir(out_dir)
     settings = _settings(seed, batch, config, metadata or {})
-    for stale in out.glob(f".{CHECKPOINT_FILE}.*.tmp"):
-        stale.unlink(missing_ok=True)
     ckpt = _restore(out, settings, resume, overwrite)
     run = _TuningRun(out, EpisodeEvaluator() if evaluate is None else evaluate, settings, ckpt,
                      max_iterations, config, executor, cache)
