@@ -79,12 +79,26 @@ def plot_boxes(per_weights: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _weight_sets(specs: list[str]) -> list:
+    """The weight sets named by ``--weights`` (set names or files), each named uniquely;
+    ValueError for a spec given twice."""
+    from ..core.weights import WeightSet, resolve_weights
+
+    if len(set(specs)) != len(specs):
+        raise ValueError("--weights: each weight set must be given once")
+    loaded = [resolve_weights(spec) for spec in specs]
+    names = [ws.name for ws in loaded]  # set name, or the file's stem
+    return [  # stems that collide (e.g. two learned_weights.yaml) are replaced by the paths
+        WeightSet(spec if names.count(ws.name) > 1 else ws.name, ws.q, ws.r)
+        for spec, ws in zip(specs, loaded, strict=True)
+    ]
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the robustness evaluation; prints the markdown table."""
     from ..core.robustness import evaluate_weights, markdown_table, summarise_metrics
     from ..core.scenarios import load_suite
     from ..core.atomic import atomic_write_text
-    from ..core.weights import WeightSet, resolve_weights
     from ._executor import open_from_args
 
     if args.radius <= 0:
@@ -99,14 +113,7 @@ def run(args: argparse.Namespace) -> int:
         if args.limit < 1:
             raise ValueError(f"--limit must be >= 1, got {args.limit}")
         scenarios = scenarios[: args.limit]
-    if len(set(args.weights)) != len(args.weights):
-        raise ValueError("--weights: each weight set must be given once")
-    loaded = [resolve_weights(spec) for spec in args.weights]
-    names = [ws.name for ws in loaded]  # set name, or the file's stem
-    sets = [  # stems that collide (e.g. two learned_weights.yaml) are replaced by the paths
-        WeightSet(spec if names.count(ws.name) > 1 else ws.name, ws.q, ws.r)
-        for spec, ws in zip(args.weights, loaded, strict=True)
-    ]
+    sets = _weight_sets(args.weights)
     if not args.violation_tol >= 0:
         raise ValueError(f"--violation-tol must be >= 0, got {args.violation_tol}")
     with open_from_args(args) as executor:
