@@ -64,7 +64,10 @@ class EpisodeMetrics:
 
 def holds(result: EpisodeResult, dt: float, radius: float = SUCCESS_RADIUS,
           hold_time: float = HOLD_TIME) -> bool:
-    """True if not diverged and e(t) <= radius (m) for the last hold_time (s) of the episode."""
+    """True if not diverged and e(t) <= radius (m) for the last hold_time (s) of the episode.
+
+    Raises ValidationError (a ValueError) unless radius and dt > 0 and hold_time >= 0.
+    """
     if radius <= 0 or hold_time < 0 or dt <= 0:
         raise ValidationError("radius and dt must be > 0, hold_time >= 0")
     if result.diverged or len(result.tracking_error) < result.steps:
@@ -78,7 +81,10 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
                     weights: str = "", scenario: str = "", radius: float = SUCCESS_RADIUS,
                     hold_time: float = HOLD_TIME,
                     violation_tol: float = VIOLATION_TOL) -> EpisodeMetrics:
-    """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12)."""
+    """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12).
+
+    Raises ValidationError for a negative violation_tol (and as holds).
+    """
     if not violation_tol >= 0:
         raise ValidationError(f"violation_tol must be >= 0, got {violation_tol!r}")
     lim = params.limits
@@ -136,6 +142,7 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
     options: the MPC's options (e.g. ``MpcOptions(offset_free=True)``). executor: where the
     episodes run (None: here, one reused nominal MPC built with ``options``); the rows are the
     same on every executor.
+    Raises ValidationError for an empty scenario list.
     """
     if not scenarios:
         raise ValidationError("scenarios must not be empty")
@@ -154,7 +161,10 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
 
 
 def summarise_metrics(rows: Sequence[EpisodeMetrics]) -> dict:
-    """Aggregate rows of one weight set (module docstring); JSON-friendly."""
+    """Aggregate rows of one weight set (module docstring); JSON-friendly.
+
+    Raises ValidationError for no rows.
+    """
     if not rows:
         raise ValidationError("rows must not be empty")
     cost = np.array([r.cost for r in rows])

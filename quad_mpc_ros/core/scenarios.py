@@ -61,6 +61,8 @@ class TargetSpec:
     t in [i*dwell, (i+1)*dwell), the last one held afterwards (step changes of the setpoint).
     ``"circle"``: a smooth trajectory centre + radius*(cos wt, sin wt, 0), w = 2 pi / period,
     starting at ``points[0]`` = centre (its own altitude). yaw: the target heading.
+    Raises ValidationError (a ValueError) for an unknown kind, no points or a non-finite or
+    out-of-range value.
     """
 
     kind: str = "fixed"
@@ -126,7 +128,10 @@ class TargetSpec:
 
 @dataclass(frozen=True)
 class Wind:
-    """World-frame wind force on the plant (N): constant ``force`` (3,) + gusts of RMS gust_std."""
+    """World-frame wind force on the plant (N): constant ``force`` (3,) + gusts of RMS gust_std.
+
+    Raises ValidationError for a non-finite force or a negative gust_std.
+    """
 
     force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std: float = 0.0
@@ -161,7 +166,10 @@ class Wind:
 
 @dataclass(frozen=True)
 class Mismatch:
-    """Plant / model mismatch: the plant's m, (ix, iy, iz) and kd are the model's times these."""
+    """Plant / model mismatch: the plant's m, (ix, iy, iz) and kd are the model's times these.
+
+    Raises ValidationError for a factor that is not finite and > 0.
+    """
 
     mass_scale: float = 1.0
     inertia_scale: float = 1.0
@@ -196,6 +204,7 @@ class SensorNoise:
     """Std of zero-mean Gaussian noise on the state the controller sees (true plant unchanged).
 
     position (m), angle (rad), velocity (m/s), rate (rad/s), applied to the matching entries.
+    Raises ValidationError for a std that is not finite and >= 0.
     """
 
     position: float = 0.0
@@ -235,6 +244,7 @@ class Scenario:
     start: (3,) start position (m), hovering with heading start_yaw (rad); target: TargetSpec;
     wind, mismatch, noise: plant-side effects (the MPC model stays nominal); steps: Nt;
     seed: seeds the gusts and the sensor noise.
+    Raises ValidationError for a bad start, steps (an integer >= 1), seed (>= 0) or start_yaw.
     """
 
     name: str = "paper"
@@ -330,6 +340,8 @@ class GeneratorRanges:
     gust_std: max gust RMS (N); mass, inertia, drag: max relative deviation of the plant
     (0.2 = +-20 %); noise_probability: chance a scenario has sensor noise, at std uniformly in
     [0, 1] x noise_max (position, angle, velocity, rate); steps: Nt.
+    Raises ValidationError for an inverted or negative range, a probability outside [0, 1] or
+    a non-integer count (bools included).
     """
 
     box: float = 5.0
@@ -413,6 +425,7 @@ def generate_scenarios(
 
     split ``"train"`` and ``"held-out"`` use disjoint random streams of the same seed, and the
     first k scenarios of a split do not depend on n. Names are ``<split>-<index>``.
+    Raises ValidationError for a negative or non-integer n or seed, or an unknown split.
     """
     integer(n, "n", minimum=0)
     if split not in SPLITS:
@@ -446,6 +459,7 @@ def load_suite(name: str, path: str | os.PathLike | None = None) -> tuple[Scenar
     A suite is either ``scenarios: [ {scenario mapping}, ... ]`` (explicit, see
     :func:`scenario_from_dict`) or ``generate: {n, split, seed?, steps?, ranges?}`` (drawn by
     :func:`generate_scenarios`; seed and ranges default to the file's ``generator`` section).
+    Raises ConfigError (a ValueError) for a missing or malformed suites file or suite, an unknown name or key.
     """
     doc = _suites_doc(path)
     suites = doc["suites"]
@@ -488,6 +502,7 @@ def run_scenario(
     """Fly ``scenario`` with weights q (12,), r (4,); the MPC model is ``params`` (nominal).
 
     mpc: an MPC to reuse (its model must be ``params``'s; its weights are set to (q, r)).
+    Raises ValidationError for an MPC not built on the nominal params.
     """
     if mpc is not None and mpc.params != params:
         raise ValidationError("mpc must be built on the nominal params (the model stays nominal)")
@@ -504,7 +519,10 @@ def scenario_batch_cost(
 ) -> float:
     """Mean eq. 14 cost of (q, r) over ``scenarios`` (diverged episodes count their penalty).
 
-    options: MPC options when no ``mpc`` is given (e.g. ``MpcOptions(offset_free=True)``)."""
+    options: MPC options when no ``mpc`` is given (e.g. ``MpcOptions(offset_free=True)``).
+
+    Raises ValidationError for an empty scenario list.
+    """
     if len(scenarios) == 0:
         raise ValidationError("scenarios must not be empty")
     costs = [run_scenario(q, r, s, mpc=mpc, params=params, options=options).cost
@@ -538,6 +556,7 @@ class ScenarioBatchEvaluator:
     another); :func:`~quad_mpc_ros.core.executors.evaluate_many` flies the scenarios of several
     weight sets at once. Picklable (the executor is not pickled). Every episode starts from a
     fresh MPC (:func:`scenario_task_cost`), so the cost is the same on every executor.
+    Raises ValidationError for an empty scenario list.
     """
 
     task_function = staticmethod(scenario_task_cost)

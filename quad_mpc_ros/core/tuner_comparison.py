@@ -49,7 +49,10 @@ LOG2_BOUNDS = (0.0, 9.0)
 
 @dataclass(frozen=True)
 class TunerResult:
-    """One tuner run: costs (B,) in call order, best_trace (B,) running minimum, best weights."""
+    """One tuner run: costs (B,) in call order, best_trace (B,) running minimum, best weights.
+
+    best_after raises ValidationError (a ValueError) for n outside [1, budget].
+    """
 
     name: str
     seed: int
@@ -257,7 +260,11 @@ def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0,
               executor: Executor | None = None, tpe_batch: int = 1) -> TunerResult:
     """Run the tuner called ``name`` (one of :data:`TUNERS`) with its evaluations on
     ``executor`` (None: here; the results do not depend on it). tpe_batch: TPE's ask batch
-    (part of TPE's algorithm, see :func:`tpe_tuner`)."""
+    (part of TPE's algorithm, see :func:`tpe_tuner`).
+
+    Raises ValidationError for an unknown tuner, a budget < 1, a negative seed, a batch < 1
+    or a non-finite cost; RuntimeError if a tuner breaks its budget.
+    """
     if name not in TUNERS:
         raise ValidationError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
     if name == "tpe":
@@ -275,6 +282,7 @@ def summarise(results: list[TunerResult]) -> list[dict]:
 
     Rows are in first-appearance order of the tuner names; sd is the sample sd (ddof=1, 0 for
     one seed).
+    Raises ValidationError for no results or results of different budgets.
     """
     if not results:
         raise ValidationError("results must not be empty")
