@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from .episode import EpisodeResult
 from .mpc import MPC, MpcOptions
 from .params import QuadParams
 from .scenarios import Scenario, run_scenario
+from .errors import ValidationError
 from .weights import WeightSet
 
 SUCCESS_RADIUS = 0.2  # m
@@ -63,9 +64,12 @@ class EpisodeMetrics:
 
 def holds(result: EpisodeResult, dt: float, radius: float = SUCCESS_RADIUS,
           hold_time: float = HOLD_TIME) -> bool:
-    """True if not diverged and e(t) <= radius (m) for the last hold_time (s) of the episode."""
+    """True if not diverged and e(t) <= radius (m) for the last hold_time (s) of the episode.
+
+    Raises ValidationError (a ValueError) unless radius and dt > 0 and hold_time >= 0.
+    """
     if radius <= 0 or hold_time < 0 or dt <= 0:
-        raise ValueError("radius and dt must be > 0, hold_time >= 0")
+        raise ValidationError("radius and dt must be > 0, hold_time >= 0")
     if result.diverged or len(result.tracking_error) < result.steps:
         return False
     n = max(1, int(round(hold_time / dt)))
@@ -77,9 +81,12 @@ def episode_metrics(result: EpisodeResult, params: QuadParams = QuadParams(),
                     weights: str = "", scenario: str = "", radius: float = SUCCESS_RADIUS,
                     hold_time: float = HOLD_TIME,
                     violation_tol: float = VIOLATION_TOL) -> EpisodeMetrics:
-    """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12)."""
+    """:class:`EpisodeMetrics` of ``result``; limits from ``params.limits`` (eq. 12).
+
+    Raises ValidationError for a negative violation_tol (and as holds).
+    """
     if not violation_tol >= 0:
-        raise ValueError(f"violation_tol must be >= 0, got {violation_tol!r}")
+        raise ValidationError(f"violation_tol must be >= 0, got {violation_tol!r}")
     lim = params.limits
     s = result.states[1:]
     ang = np.abs(s[:, 3:5]) if len(s) else np.zeros((0, 2))
@@ -135,9 +142,10 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
     options: the MPC's options (e.g. ``MpcOptions(offset_free=True)``). executor: where the
     episodes run (None: here, one reused nominal MPC built with ``options``); the rows are the
     same on every executor.
+    Raises ValidationError for an empty scenario list.
     """
     if not scenarios:
-        raise ValueError("scenarios must not be empty")
+        raise ValidationError("scenarios must not be empty")
     if executor is not None:
         from .executors import run_tasks
 
@@ -153,9 +161,12 @@ def evaluate_weights(ws: WeightSet, scenarios: Sequence[Scenario],
 
 
 def summarise_metrics(rows: Sequence[EpisodeMetrics]) -> dict:
-    """Aggregate rows of one weight set (module docstring); JSON-friendly."""
+    """Aggregate rows of one weight set (module docstring); JSON-friendly.
+
+    Raises ValidationError for no rows.
+    """
     if not rows:
-        raise ValueError("rows must not be empty")
+        raise ValidationError("rows must not be empty")
     cost = np.array([r.cost for r in rows])
     max_ang = np.array([r.max_angle for r in rows])
     fin = max_ang[np.isfinite(max_ang)]

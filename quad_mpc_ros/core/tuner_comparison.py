@@ -32,11 +32,13 @@ import math
 import time
 from dataclasses import dataclass, field
 from concurrent.futures import Executor
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from .fala import FALA, FalaConfig
+from .errors import ValidationError
+from .validation import integer, positive_int
 from .weights import N_Q, N_R
 
 Evaluator = Callable[[np.ndarray, np.ndarray], float]
@@ -47,7 +49,10 @@ LOG2_BOUNDS = (0.0, 9.0)
 
 @dataclass(frozen=True)
 class TunerResult:
-    """One tuner run: costs (B,) in call order, best_trace (B,) running minimum, best weights."""
+    """One tuner run: costs (B,) in call order, best_trace (B,) running minimum, best weights.
+
+    best_after raises ValidationError (a ValueError) for n outside [1, budget].
+    """
 
     name: str
     seed: int
@@ -71,7 +76,7 @@ class TunerResult:
     def best_after(self, n: int) -> float:
         """Best cost after the first ``n`` evaluations (1 <= n <= budget)."""
         if not 1 <= n <= self.budget:
-            raise ValueError(f"n must be in [1, {self.budget}], got {n}")
+            raise ValidationError(f"n must be in [1, {self.budget}], got {n}")
         return float(self.costs[:n].min())
 
 
@@ -102,9 +107,9 @@ class _Counter:
             raise RuntimeError("tuner exceeded its evaluation budget")
         weights = [(np.asarray(q, dtype=float), np.asarray(r, dtype=float)) for q, r in weights]
         costs = [float(c) for c in evaluate_many(self.evaluate, weights, self.executor)]
-        for (q, r), c in zip(weights, costs):
+        for (q, r), c in zip(weights, costs, strict=True):
             if not math.isfinite(c):
-                raise ValueError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
+                raise ValidationError(f"evaluate returned a non-finite cost {c!r} for q={q.tolist()}")
             self.costs.append(c)
             if self.best is None or c < self.best[0]:
                 self.best = (c, q.copy(), r.copy())
@@ -112,10 +117,7 @@ class _Counter:
 
 
 def _check(budget: int, seed: int) -> tuple[int, int]:
-    for name, v, lo in (("budget", budget, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or int(v) != v or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    return int(budget), int(seed)
+    return positive_int(budget, "budget"), integer(seed, "seed", minimum=0)
 
 
 def _split(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -131,6 +133,7 @@ def _run(name: str, body: Callable[[_Counter, int], dict | None], evaluate: Eval
     wall = time.perf_counter() - t0
     if counter.left != 0:
         raise RuntimeError(f"tuner {name} used {len(counter.costs)} of {budget} evaluations")
+    assert counter.best is not None  # budget >= 1 evaluations were all made
     _, q, r = counter.best
     return TunerResult(name, seed, budget, np.array(counter.costs), q, r, wall, extra)
 
@@ -207,8 +210,7 @@ def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0, executor: Executo
 
     from .fala import AUTOMATON_NAMES
 
-    if isinstance(batch, bool) or int(batch) != batch or batch < 1:
-        raise ValueError(f"batch must be a positive integer, got {batch!r}")
+    positive_int(batch, "batch")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     def body(ev: _Counter, s: int) -> dict:
@@ -217,7 +219,7 @@ def tpe_tuner(evaluate: Evaluator, budget: int, seed: int = 0, executor: Executo
             trials = [study.ask() for _ in range(min(int(batch), ev.left))]
             ks = [np.array([t.suggest_int(n, 0, 9) for n in AUTOMATON_NAMES], dtype=float)
                   for t in trials]
-            for t, c in zip(trials, ev.many([_split(2.0 ** k) for k in ks])):
+            for t, c in zip(trials, ev.many([_split(2.0 ** k) for k in ks]), strict=True):
                 study.tell(t, c)
         return {"batch": int(batch)}
 
@@ -258,9 +260,13 @@ def run_tuner(name: str, evaluate: Evaluator, budget: int, seed: int = 0,
               executor: Executor | None = None, tpe_batch: int = 1) -> TunerResult:
     """Run the tuner called ``name`` (one of :data:`TUNERS`) with its evaluations on
     ``executor`` (None: here; the results do not depend on it). tpe_batch: TPE's ask batch
-    (part of TPE's algorithm, see :func:`tpe_tuner`)."""
+    (part of TPE's algorithm, see :func:`tpe_tuner`).
+
+    Raises ValidationError for an unknown tuner, a budget < 1, a negative seed, a batch < 1
+    or a non-finite cost; RuntimeError if a tuner breaks its budget.
+    """
     if name not in TUNERS:
-        raise ValueError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
+        raise ValidationError(f"tuner must be one of {sorted(TUNERS)}, got {name!r}")
     if name == "tpe":
         return tpe_tuner(evaluate, budget, seed, executor, tpe_batch)
     return TUNERS[name](evaluate, budget, seed, executor=executor)
@@ -276,12 +282,13 @@ def summarise(results: list[TunerResult]) -> list[dict]:
 
     Rows are in first-appearance order of the tuner names; sd is the sample sd (ddof=1, 0 for
     one seed).
+    Raises ValidationError for no results or results of different budgets.
     """
     if not results:
-        raise ValueError("results must not be empty")
+        raise ValidationError("results must not be empty")
     budgets = {r.budget for r in results}
     if len(budgets) != 1:
-        raise ValueError(f"all results must share one budget, got {sorted(budgets)}")
+        raise ValidationError(f"all results must share one budget, got {sorted(budgets)}")
     budget = budgets.pop()
     rows = []
     for name in dict.fromkeys(r.name for r in results):
