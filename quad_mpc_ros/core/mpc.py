@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -295,7 +295,6 @@ class MpcOptions:
             raise ValueError("soft penalties must be positive (linear) and >= 0 (quadratic)")
 
 
-@dataclass(frozen=True)
 class MpcSolution:
     """Result of one MPC step.
 
@@ -310,24 +309,106 @@ class MpcSolution:
     stage_cost: dX0' Q dX0 + dU0' R dU0 for the applied input.
     cost: the plan's cost J (eq. 8) including the terminal term.
     disturbance: (3,) world-frame force (N) the plan was made with (zeros in paper mode).
+
+    Read-only. g, predicted_states, predicted_inputs, stage_cost and cost may be given, or left
+    to ``plan``: a callable returning them as a dict, run on the first access of any of them
+    (the control loop reads only ``u``; the plan costs a few matrix products per step, issue 12).
+    The values are the same either way: ``plan`` evaluates the expressions the step would have.
     """
 
-    u: np.ndarray
-    g: np.ndarray
-    predicted_states: np.ndarray
-    predicted_inputs: np.ndarray
-    status: str
-    method: str
-    iterations: int
-    solve_time: float
-    stage_cost: float
-    cost: float
-    disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    __slots__ = ("_u", "_status", "_method", "_iterations", "_solve_time", "_disturbance",
+                 "_plan", "_lazy")
+    _LAZY = ("g", "predicted_states", "predicted_inputs", "stage_cost", "cost")
+
+    def __init__(self, u: np.ndarray, status: str, method: str, iterations: int,
+                 solve_time: float, disturbance: np.ndarray | None = None, *,
+                 g: np.ndarray | None = None, predicted_states: np.ndarray | None = None,
+                 predicted_inputs: np.ndarray | None = None, stage_cost: float | None = None,
+                 cost: float | None = None, plan=None) -> None:
+        self._u, self._status, self._method = u, status, method
+        self._iterations, self._solve_time = iterations, solve_time
+        self._disturbance = disturbance
+        self._plan = plan
+        self._lazy = None if plan is not None else {
+            "g": g, "predicted_states": predicted_states, "predicted_inputs": predicted_inputs,
+            "stage_cost": stage_cost, "cost": cost}
+
+    def _get(self, name: str):
+        if self._lazy is None:
+            self._lazy = self._plan()
+            self._plan = None
+        return self._lazy[name]
+
+    u = property(lambda self: self._u, doc="(4,) applied input")
+    status = property(lambda self: self._status, doc="solver status text")
+    method = property(lambda self: self._method, doc='"closed_form" | "qp" | "fallback"')
+    iterations = property(lambda self: self._iterations, doc="QP iterations")
+    solve_time = property(lambda self: self._solve_time, doc="wall time of the step (s)")
+    g = property(lambda self: self._get("g"), doc="(N, 4) perturbations")
+    predicted_states = property(lambda self: self._get("predicted_states"),
+                                doc="(N, 12) predicted states X_1..X_N")
+    predicted_inputs = property(lambda self: self._get("predicted_inputs"),
+                                doc="(N, 4) predicted inputs U_0..U_{N-1}")
+    stage_cost = property(lambda self: self._get("stage_cost"), doc="stage cost of U_0")
+    cost = property(lambda self: self._get("cost"), doc="plan cost J (eq. 8)")
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """(3,) world-frame force (N) the plan was made with (zeros in paper mode)."""
+        if self._disturbance is None:
+            self._disturbance = np.zeros(3)
+        return self._disturbance
 
     @property
     def fallback(self) -> bool:
         """True when the stabilising law was applied because the QP had no usable solution."""
-        return self.method == "fallback"
+        return self._method == "fallback"
+
+    def __repr__(self) -> str:
+        return (f"MpcSolution(u={self._u!r}, status={self._status!r}, method={self._method!r}, "
+                f"iterations={self._iterations}, solve_time={self._solve_time!r})")
+
+
+@dataclass(frozen=True)
+class StepMaps:
+    """Per-step data of the paper's step, stacked and bounded once per weight set (issue 12).
+
+    cf_step (4 + N + B, 12): [dU_0; U1 - Ue1 at k = 0..N-1; bounded states] at G = M dX0 (the
+    rows of cf_plan and cf_check, so the same products to the bit); cf_add (N + B,): Ue1 on the
+    U1 rows, 0 on the others; cf_lo, cf_hi (N + B,): [U1 limits; -bound, bound], so the closed
+    form is feasible iff cf_lo <= cf_step[4:] dX0 + cf_add <= cf_hi (eq. 12).
+    qp_lo, qp_hi (N + B,): the constant parts of the hard QP bounds [u1 limits - m g; -+bound];
+    bound_tol (B,): bound + the hard answer's tolerance; ux0 (4, 12), ug0 (4, 4N): the dU_0
+    rows of ux, ug.
+    """
+
+    cf_step: np.ndarray
+    cf_add: np.ndarray
+    cf_lo: np.ndarray
+    cf_hi: np.ndarray
+    qp_lo: np.ndarray
+    qp_hi: np.ndarray
+    bound_tol: np.ndarray
+    ux0: np.ndarray
+    ug0: np.ndarray
+
+
+#: Tolerance (rad, rad/s) on the state bounds of a hard-QP answer (the solvers' own tolerance).
+HARD_TOL = 1e-3
+
+
+def step_maps(pred: Prediction, rows: BoundedRows, cf_check: np.ndarray, cf_plan: np.ndarray,
+              lim, hover_thrust: float, n: int) -> StepMaps:
+    """The :class:`StepMaps` of one weight set for limits ``lim`` (params.Limits)."""
+    ng, nb = 4 * n, len(rows.bound)
+    cf_step = np.ascontiguousarray(np.vstack([cf_plan[:4], cf_check[ng:]]))
+    cf_add = np.concatenate([np.full(n, hover_thrust), np.zeros(nb)])
+    cf_lo = np.concatenate([np.full(n, lim.u1_min), -rows.bound])
+    cf_hi = np.concatenate([np.full(n, lim.u1_max), rows.bound])
+    qp_lo = np.concatenate([np.full(n, lim.u1_min - hover_thrust), -rows.bound])
+    qp_hi = np.concatenate([np.full(n, lim.u1_max - hover_thrust), rows.bound])
+    return StepMaps(cf_step, cf_add, cf_lo, cf_hi, qp_lo, qp_hi, rows.bound + HARD_TOL,
+                    np.ascontiguousarray(pred.ux[:4]), np.ascontiguousarray(pred.ug[:4]))
 
 
 @dataclass
@@ -353,6 +434,7 @@ class _Problem:
     cf_check: np.ndarray  # (4N + N + 6N, 12) [M; U1 rows; bounded-state rows] at G = M dX0
     cf_plan: np.ndarray  # (4N + 12N, 12) [dU_{0..N-1}; dX_{1..N}] at G = M dX0
     cf_cost: np.ndarray  # (12, 12) plan cost J at G = M dX0: J = dX0' C dX0
+    maps: StepMaps | None = None  # stacked per-step data of the paper's step
     a: np.ndarray | None = None  # (12, 12) hover model A
     b: np.ndarray | None = None  # (12, 4) hover model B
     pred: Prediction | None = None
@@ -375,6 +457,24 @@ class _Shift:
     c: np.ndarray | None
     u1_ref: np.ndarray
     s_ref: np.ndarray
+
+
+_ZEROS4 = np.zeros(4)
+_ZEROS12 = np.zeros(12)
+
+
+def _plan_dict(g: np.ndarray, du: np.ndarray, dx: np.ndarray, dx0: np.ndarray,
+               target: np.ndarray, u: np.ndarray, ue: np.ndarray, q: np.ndarray,
+               r: np.ndarray, cost: float, n: int) -> dict:
+    """The on-demand fields of an :class:`MpcSolution` (paper step): g (4N,), du (4N,)
+    dU_0..N-1, dx (12N,) dX_1..N, dX0 (12,), target (4,), applied u (4,), Ue, Q, R, plan cost."""
+    states = dx.reshape(n, 12).copy()
+    states[:, 0:3] += target[0:3]  # error -> absolute (position and yaw offset by the target)
+    states[:, 5] += target[3]
+    du_u = u - ue
+    return {"g": g.reshape(n, 4).copy(), "predicted_states": states,
+            "predicted_inputs": ue + du.reshape(n, 4),
+            "stage_cost": float(dx0 @ (q * dx0) + du_u @ (r * du_u)), "cost": cost}
 
 
 class MPC:
@@ -486,6 +586,8 @@ class MPC:
             w=cost.w, m_unc=m_unc, cu=rows.cu, cux=rows.cux, cs=rows.cs, csx=rows.csx,
             bound=rows.bound, quantity=rows.quantity, cf_check=cf[0], cf_plan=cf[1],
             cf_cost=cf[2], a=a, b=b, pred=pred, cost_parts=cost, rows=rows,
+            maps=step_maps(pred, rows, cf[0], cf[1], self.params.limits,
+                           self.params.hover_thrust, n),
         )  # QP back-ends are set up lazily: most steps need only the closed form
 
     def _soft_matrices(self, prob: _Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -539,19 +641,25 @@ class MPC:
         return dx
 
     def _check_inputs(self, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x (12,), target (4,), a new array) from the caller's values; raises ValueError on
+        bad shapes or non-finite values. ``v @ 0`` is 0 for finite v and NaN otherwise: one
+        product instead of an isfinite array and its reduction."""
         x = np.asarray(x, dtype=float)
         if x.shape != (12,):
             raise ValueError(f"x must have shape (12,), got {x.shape}")
-        if not np.isfinite(x).all():
+        if x @ _ZEROS12 != 0.0:
             raise ValueError(f"x must be finite, got {x.tolist()}")
         target = np.asarray(target, dtype=float)
         if target.shape == (3,):
-            target = np.append(target, 0.0)
-        if target.shape != (4,):
+            tgt = np.zeros(4)
+            tgt[:3] = target
+        elif target.shape == (4,):
+            tgt = target.copy()  # kept by the solution (its plan is computed on demand)
+        else:
             raise ValueError(f"target must have shape (3,) or (4,), got {target.shape}")
-        if not np.isfinite(target).all():
+        if tgt @ _ZEROS4 != 0.0:
             raise ValueError(f"target must be finite, got {target.tolist()}")
-        return x, target
+        return x, tgt
 
     def solve(
         self,
@@ -583,11 +691,20 @@ class MPC:
             x, tgt = self._check_inputs(x, ref.target(0))
         else:
             x, tgt = self._check_inputs(x, target)
+        return self._step(x, tgt, ref, disturbance, applied, t0)
+
+    def _step(self, x: np.ndarray, tgt: np.ndarray, ref: Reference | None,
+              disturbance: np.ndarray | None, applied: np.ndarray | None,
+              t0: float) -> MpcSolution:
+        """:meth:`solve` after validation: x (12,) finite, tgt (4,) finite and owned by the
+        step (never changed afterwards), ref checked. For trusted loops (``run_episode``)."""
         if tgt[3] != self._yaw:
             self._yaw = float(tgt[3])
             self._prob = self._build(self.q, self.r, self._yaw)
             self._prev_g = None
-        d = self._disturbance(x, disturbance, applied)
+        d = None
+        if self.estimator is not None or disturbance is not None:
+            d = self._disturbance(x, disturbance, applied)
         if ref is None and (d is None or not d.any()):
             sol = self._solve_fixed(x, tgt, t0)
         else:
@@ -625,19 +742,36 @@ class MPC:
         prob = self._prob
         dx0 = self.error_state(x, target)
         if self.options.fast_path:
-            closed = prob.cf_check @ dx0  # [G_unc; U1 - Ue1; bounded states] at G = M dX0
-            if self._closed_form_feasible(prob, closed):
-                ng = 4 * self.horizon
-                plan = prob.cf_plan @ dx0  # [dU; dX_1..N] (eqs. 9-11)
-                cost = float(dx0 @ prob.cf_cost @ dx0)
-                return self._make_solution(
-                    dx0, target, closed[:ng], "closed_form", "closed_form", 0, t0,
-                    plan=plan, cost=cost,
-                )
+            maps = prob.maps
+            w = maps.cf_step @ dx0  # [dU_0; U1 - Ue1; bounded states] at G = M dX0
+            y = w[4:] + maps.cf_add
+            if ((maps.cf_lo <= y) & (y <= maps.cf_hi)).all():  # eq. 12 holds: the QP optimum
+                return self._closed_form_solution(prob, dx0, target, w[:4], t0)
         g, status, iters = self._solve_qp(prob, dx0)
         if g is None or not np.all(np.isfinite(g)):
             return self._fallback(dx0, target, status, iters, t0)
         return self._make_solution(dx0, target, g, status, "qp", iters, t0)
+
+    def _closed_form_solution(self, prob: _Problem, dx0: np.ndarray, target: np.ndarray,
+                              du0: np.ndarray, t0: float) -> MpcSolution:
+        """Solution of a closed-form step; du0 (4,) = dU_0 at G = M dX0. The plan (g, predicted
+        states and inputs, costs) is computed when first read."""
+        lim, n = self.params.limits, self.horizon
+        u = self.ue + du0
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        if u @ _ZEROS4 != 0.0:  # non-finite
+            return self._fallback(dx0, target, "non-finite input", 0, t0)
+        ue, q, r = self.ue, self.q, self.r
+
+        def plan() -> dict:
+            full = prob.cf_plan @ dx0  # [dU; dX_1..N] (eqs. 9-11)
+            return _plan_dict(prob.cf_check[:4 * n] @ dx0, full[:4 * n], full[4 * n:], dx0,
+                              target, u, ue, q, r, float(dx0 @ prob.cf_cost @ dx0), n)
+
+        sol = MpcSolution(u, "closed_form", "closed_form", 0, time.perf_counter() - t0,
+                          plan=plan)
+        self._prev_g = sol  # its g is the warm start of a following QP step (when one needs it)
+        return sol
 
     # ------------------------------------------------------------ offset-free / reference
     def _offset_maps(self) -> OffsetMaps:
@@ -792,13 +926,36 @@ class MPC:
             return False
         return bool(np.all(np.abs(prob.cs @ g + prob.csx @ dx0) <= prob.bound))
 
-    def _within(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray, tol: float = 1e-3,
+    def _within(self, prob: _Problem, dx0: np.ndarray, g: np.ndarray, tol: float = HARD_TOL,
                 s_off: np.ndarray | None = None) -> bool:
         """Whether a back-end's hard-QP answer G really meets the state bounds (to ``tol``, in
         rad or rad/s: the solvers' own tolerance, far below anything that matters in flight).
         s_off: bounded-state rows at G = 0 when not csx dX0."""
         off = prob.csx @ dx0 if s_off is None else s_off
-        return bool(np.all(np.abs(prob.cs @ g + off) <= prob.bound + tol))
+        limit = prob.maps.bound_tol if tol == HARD_TOL else prob.bound + tol
+        return bool((np.abs(prob.cs @ g + off) <= limit).all())
+
+    def _warm_start(self) -> np.ndarray | None:
+        """(4N,) shifted previous plan (the law takes over at the end), or None."""
+        prev = self._prev_g
+        if prev is None:
+            return None
+        g = prev.g.reshape(-1) if isinstance(prev, MpcSolution) else prev
+        return np.concatenate([g[4:], np.zeros(4)])
+
+    def _hard_bounds(self, prob: _Problem, dx0: np.ndarray,
+                     offsets: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of the hard QP rows [U1; bounded states] (the same values as
+        ``_bounds(soft=False)``, from the preallocated constant parts)."""
+        maps = prob.maps
+        if offsets is None:
+            n = self.horizon
+            off = np.empty(len(maps.qp_lo))
+            np.dot(prob.cux, dx0, out=off[:n])
+            np.dot(prob.csx, dx0, out=off[n:])
+        else:
+            off = np.concatenate(offsets)
+        return maps.qp_lo - off, maps.qp_hi - off
 
     def _solve_qp(self, prob: _Problem, dx0: np.ndarray, qg: np.ndarray | None = None,
                   offsets: tuple[np.ndarray, np.ndarray] | None = None,
@@ -813,11 +970,9 @@ class MPC:
         ng, ns = 4 * self.horizon, len(BOUNDED_IDX)
         if qg is None:
             qg = prob.f @ dx0
-        warm = None
-        if self._prev_g is not None:  # shifted previous plan; the law takes over at the end
-            warm = np.concatenate([self._prev_g[4:], np.zeros(4)])
         self.prepare()
-        lo, hi = self._bounds(prob, dx0, soft=False, offsets=offsets)
+        warm = self._warm_start() if getattr(prob.hard, "warm_starts", True) else None
+        lo, hi = self._hard_bounds(prob, dx0, offsets)
         res = prob.hard.solve(qg, lo, hi, warm)
         iters = res.iterations
         if res.ok and self._within(prob, dx0, res.x,
@@ -825,6 +980,8 @@ class MPC:
             return res.x, res.status, iters
         if prob.soft is None:
             prob.soft = make_backend(o.solver, *self._soft_matrices(prob), o.qp)
+        if warm is None:
+            warm = self._warm_start()
         lo, hi = self._bounds(prob, dx0, soft=True, offsets=offsets)
         q_soft = np.concatenate([qg, np.full(ns, o.soft_penalty_linear)])
         x0 = None if warm is None else np.concatenate([warm, np.zeros(ns)])
@@ -837,36 +994,26 @@ class MPC:
 
     def _make_solution(
         self, dx0: np.ndarray, target: np.ndarray, g: np.ndarray, status: str, method: str,
-        iters: int, t0: float, plan: np.ndarray | None = None, cost: float | None = None,
+        iters: int, t0: float,
     ) -> MpcSolution:
-        """Solution for perturbations g (4N,); ``plan`` ((4N + 12N,) [dU; dX_1..N]) and ``cost``
-        may be given when already known (closed form), else they are computed from g."""
+        """Solution for perturbations g (4N,) of a QP step; the plan is computed when read."""
         prob = self._prob
-        lim = self.params.limits
-        n4 = 4 * self.horizon
-        du = prob.ux @ dx0 + prob.ug @ g if plan is None else plan[:n4]
-        u = self.ue + du[:4]
+        lim, n = self.params.limits, self.horizon
+        maps = prob.maps
+        u = self.ue + (maps.ux0 @ dx0 + maps.ug0 @ g)  # dU_0 rows of eqs. 10-11
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
-        if not np.isfinite(u).all():
+        if u @ _ZEROS4 != 0.0:  # non-finite
             return self._fallback(dx0, target, "non-finite input", iters, t0)
         self._prev_g = g
-        if plan is None:
-            dx_pred = (prob.sx @ dx0 + prob.sg @ g).reshape(self.horizon, 12)
+        ue, q, r = self.ue, self.q, self.r
+
+        def plan() -> dict:
+            du = prob.ux @ dx0 + prob.ug @ g
             cost = float(0.5 * g @ prob.h @ g + (prob.f @ dx0) @ g + dx0 @ prob.w @ dx0)
-        else:
-            dx_pred = plan[n4:].reshape(self.horizon, 12)
-        return MpcSolution(
-            u=u,
-            g=g.reshape(self.horizon, 4).copy(),
-            predicted_states=self._absolute(dx_pred, target),
-            predicted_inputs=self.ue + du.reshape(self.horizon, 4),
-            status=status,
-            method=method,
-            iterations=iters,
-            solve_time=time.perf_counter() - t0,
-            stage_cost=self._stage_cost(dx0, u),
-            cost=cost,
-        )
+            return _plan_dict(g, du, prob.sx @ dx0 + prob.sg @ g, dx0, target, u, ue, q, r,
+                              cost, n)
+
+        return MpcSolution(u, status, method, iters, time.perf_counter() - t0, plan=plan)
 
     def _absolute(self, dx: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Error states (..., 12) -> absolute states (position and yaw offset by the target)."""

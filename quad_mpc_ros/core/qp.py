@@ -14,6 +14,7 @@ plugs in; :func:`make_backend` builds the ones named in :data:`BACKENDS`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol, get_args, runtime_checkable
 
@@ -152,6 +153,9 @@ class OsqpBackend:
         )
 
 
+_DAQP_STATUS = {1: "solved", 2: "solved (soft)", -1: "primal infeasible"}
+
+
 class DaqpBackend:
     """DAQP workspace set up once (factorisation of H reused); warm-started by its active set.
 
@@ -176,8 +180,15 @@ class DaqpBackend:
             settings_["time_limit"] = float(settings.time_limit)
         self._model.settings = settings_
 
+    #: DAQP warm-starts from its own last active set: callers need not build ``x0``.
+    warm_starts = False
+
     @staticmethod
     def _finite(b: FloatArray, sign: float) -> FloatArray:
+        """b with +-inf replaced by DAQP's +-1e30; b itself when every entry is finite (a
+        finite sum means no inf or NaN: one reduction instead of isfinite and where)."""
+        if math.isfinite(b.sum()):
+            return b
         return np.where(np.isfinite(b), b, sign * 1e30)
 
     def solve(
@@ -194,9 +205,7 @@ class DaqpBackend:
             x=np.array(x, dtype=float) if ok else None,
             ok=ok,
             infeasible=flag == -1,
-            status={1: "solved", 2: "solved (soft)", -1: "primal infeasible"}.get(
-                flag, f"daqp exitflag {flag}"
-            ),
+            status=_DAQP_STATUS.get(flag) or f"daqp exitflag {flag}",
             iterations=int(info.get("iterations", 0)),
         )
 
