@@ -24,8 +24,8 @@ from _common import AGGRESSIVE_Q, AGGRESSIVE_R, stats_us, time_calls
 #: cProfile functions whose cumulative time makes each bucket (matched on (file tail, name)).
 BUCKETS = {
     "qp": [("core/qp.py", "solve"), ("core/qp.py", "__init__")],
-    "plant": [("core/dynamics.py", "step")],
-    "closed_form": [("core/mpc.py", "_closed_form_feasible")],
+    "plant": [("core/dynamics.py", "step"), ("core/dynamics.py", "step_floats")],
+    "closed_form": [("core/mpc.py", "_closed_form_solution")],
     "mpc_build": [("core/mpc.py", "_build")],
 }
 
@@ -43,7 +43,7 @@ def _split(prof: cProfile.Profile) -> dict:
     # the closed-form step also includes the two precomposed products in MPC.solve itself;
     # 'mpc_rest' is MPC.solve minus its QP and closed-form check; 'rest' is the episode loop
     solve = sum(ct for (f, _l, fn), (_c, _n, _t, ct, _cl) in st.stats.items()
-                if f.endswith("core/mpc.py") and fn == "solve")
+                if f.endswith("core/mpc.py") and fn == "_step")
     out["mpc_solve_other"] = max(solve - out["qp"] - out["closed_form"], 0.0)
     out["rest"] = max(total - out["qp"] - out["plant"] - out["closed_form"] - out["mpc_build"]
                       - out["mpc_solve_other"], 0.0)

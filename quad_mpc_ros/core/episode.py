@@ -13,13 +13,15 @@ diverging weight set is always ranked below every non-diverging one, and learnin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
 
-from .dynamics import step as plant_step
-from .mpc import MPC, MpcOptions
+from .dynamics import Plant
+from .mpc import MPC, MpcOptions, MpcSolution
 from .params import QuadParams
 from .reference import Reference, sample_function
 from .tracking import episode_cost, position_error as _position_error
@@ -65,6 +67,19 @@ class DivergenceBounds:
             or max(abs(x[9]), abs(x[10]), abs(x[11])) > self.rate
         )
 
+    def exceeded_floats(self, s: list[float], error: float) -> bool:
+        """:meth:`exceeded` for a state given as 12 floats and its position error (m): the
+        same decision, on scalars (a finite sum means no inf or NaN in the state)."""
+        if not math.isfinite(sum(s)) and not all(math.isfinite(v) for v in s):
+            return True
+        return bool(
+            not math.isfinite(error)
+            or error > self.position_error
+            or abs(s[3]) > self.angle
+            or abs(s[4]) > self.angle
+            or max(abs(s[9]), abs(s[10]), abs(s[11])) > self.rate
+        )
+
     def penalty(self, steps: int) -> float:
         """Cost assigned to a diverged episode of ``steps`` steps: steps * position_error^2."""
         return float(steps) * self.position_error**2
@@ -76,7 +91,8 @@ class EpisodeResult:
 
     time: (T+1,) s; states: (T+1, 12) plant states (true, not measured); targets: (T+1, 4)
     position (m) + yaw (rad) targets; inputs: (T, 4) applied U; perturbations: (T, N, 4) g plans;
-    stage_costs, plan_costs: (T,) MPC stage cost and plan cost J; tracking_error: (T,) e(t) for
+    stage_costs, plan_costs: (T,) MPC stage cost and plan cost J (these three are gathered
+    from the step's solutions, ``plans``, when first read: a tuning run reads only ``cost``); tracking_error: (T,) e(t) for
     t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP iterations; methods: (T,) solver path
     per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps;
     disturbances: (T, 3) world-frame force (N) each plan was made with (d̂ in offset-free mode,
@@ -87,9 +103,7 @@ class EpisodeResult:
     states: np.ndarray
     targets: np.ndarray
     inputs: np.ndarray
-    perturbations: np.ndarray
-    stage_costs: np.ndarray
-    plan_costs: np.ndarray
+    plans: tuple[MpcSolution, ...] = field(repr=False)
     tracking_error: np.ndarray
     solve_times: np.ndarray
     iterations: np.ndarray
@@ -98,6 +112,23 @@ class EpisodeResult:
     diverged: bool
     steps: int
     disturbances: np.ndarray | None = None
+
+    @cached_property
+    def perturbations(self) -> np.ndarray:
+        """(T, N, 4) the g plan of every step."""
+        if not self.plans:
+            return np.empty((0, 0, 4))
+        return np.array([p.g for p in self.plans])
+
+    @cached_property
+    def stage_costs(self) -> np.ndarray:
+        """(T,) MPC stage cost of every step."""
+        return np.array([p.stage_cost for p in self.plans], dtype=float)
+
+    @cached_property
+    def plan_costs(self) -> np.ndarray:
+        """(T,) plan cost J (eq. 8) of every step."""
+        return np.array([p.cost for p in self.plans], dtype=float)
 
     @property
     def solver_failures(self) -> int:
@@ -192,37 +223,39 @@ def run_episode(
     states = np.empty((steps + 1, 12))
     targets = np.empty((steps + 1, 4))
     inputs = np.empty((steps, 4))
-    perts = np.empty((steps, n, 4))
-    stage = np.empty(steps)
-    plan = np.empty(steps)
     err = np.empty(steps)
     times = np.empty(steps)
     iters = np.empty(steps, dtype=int)
-    dist = np.empty((steps, 3))
+    dist = np.zeros((steps, 3))
     methods: list[str] = []
+    plans: list[MpcSolution] = []
     states[0] = x
     targets[0] = target_fn(0.0)
+    sim = Plant(plant, dt, substeps, x)  # state kept as 12 floats between steps
+    offset = mpc.estimator is not None
     diverged = False
     done = 0
     for k in range(steps):
-        tgt = targets[k]
-        seen = x if measure is None else np.asarray(measure(x), dtype=float)
-        plan_for = tgt if reference is None else reference(k * dt, dt, n)
-        sol = mpc.solve(seen, plan_for)
+        tgt = targets[k]  # written once, never changed: the solution may keep it
+        if measure is None and reference is None:  # trusted: x finite (checked below)
+            sol = mpc._step(x, tgt, None, None, None, time.perf_counter())
+        else:
+            seen = x if measure is None else np.asarray(measure(x.copy()), dtype=float)
+            sol = mpc.solve(seen, tgt if reference is None else reference(k * dt, dt, n))
         inputs[k] = sol.u
-        perts[k] = sol.g
-        stage[k], plan[k] = sol.stage_cost, sol.cost
+        plans.append(sol)
         times[k], iters[k] = sol.solve_time, sol.iterations
         methods.append(sol.method)
-        dist[k] = sol.disturbance
-        f_ext = None if disturbance is None else disturbance(k * dt)
-        x = plant_step(x, sol.u, plant, dt, substeps, f_ext)
+        if offset:
+            dist[k] = sol.disturbance
+        s = sim.step(sol.u, None if disturbance is None else disturbance(k * dt))
+        x = np.array(s)
         states[k + 1] = x
-        targets[k + 1] = target_fn((k + 1) * dt)
+        targets[k + 1] = t1 = target_fn((k + 1) * dt)
         done = k + 1
-        e = float(_position_error(x, targets[k + 1]))
+        e = math.hypot(s[0] - t1[0], s[1] - t1[1], s[2] - t1[2])  # tracking.position_error
         err[k] = e if math.isfinite(e) else math.inf
-        if bounds.exceeded(x, targets[k + 1], e):
+        if bounds.exceeded_floats(s, e):
             diverged = True
             break
     sl = slice(0, done)
@@ -232,9 +265,7 @@ def run_episode(
         states=states[: done + 1].copy(),
         targets=targets[: done + 1].copy(),
         inputs=inputs[sl].copy(),
-        perturbations=perts[sl].copy(),
-        stage_costs=stage[sl].copy(),
-        plan_costs=plan[sl].copy(),
+        plans=tuple(plans),
         tracking_error=err[sl].copy(),
         solve_times=times[sl].copy(),
         iterations=iters[sl].copy(),
