@@ -66,7 +66,9 @@ def _expected(x0: np.ndarray, commands, substeps: int = 4) -> list[np.ndarray]:
     return xs
 
 
-def test_lockstep_steps_exactly_and_reset_restarts(ros):
+@pytest.mark.parametrize("executor", common.EXECUTORS)
+def test_lockstep_steps_exactly_and_reset_restarts(ros, executor):
+    ros.env[common.EXECUTOR_ENV] = executor  # events (default) and the single-threaded one
     start = [1.0, 2.0, 3.0]
     plant = ros.start_node("plant_node", params={
         "initial_position": start, "initial_yaw": 0.3, "max_steps": 4, "autostart": False})
@@ -183,6 +185,13 @@ def test_realtime_stale_command_falls_back_to_hover(ros):
     zd = [common.odometry_to_state(m)[8] for m in after(odom)[:4]]
     assert zd[0] > 0
     assert all(b < a for a, b in zip(zd, zd[1:])), zd  # decelerating: hover thrust, drag only
+
+
+def test_unknown_executor_exits_nonzero(ros):
+    ros.env[common.EXECUTOR_ENV] = "bogus"
+    res = ros.run(node_command("plant_node"), timeout=60)
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert common.EXECUTOR_ENV in res.stdout + res.stderr
 
 
 @pytest.mark.parametrize(

@@ -170,6 +170,29 @@ def state_to_odometry(x: Vector) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     )
 
 
+def state_to_odometry_floats(s: Sequence[float]) -> tuple[float, ...]:
+    """:func:`state_to_odometry` on 12 floats, no checks: the 13 floats (position (3),
+    quaternion (x, y, z, w), v_body (3), omega_body (3)), bitwise the values of the array
+    version (the same expressions; R^T v summed in the order numpy's product uses).
+    """
+    phi, theta, psi = s[3], s[4], s[5]
+    vx, vy, vz = s[6], s[7], s[8]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cs, ss = math.cos(psi), math.sin(psi)
+    dphi, dtheta, dpsi = s[9], s[10], s[11]
+    return (
+        s[0], s[1], s[2],
+        *quaternion_tuple(phi, theta, psi),
+        cs * ct * vx + ss * ct * vy + -st * vz,  # v_B = R^T xi_dot (columns of _rotation)
+        (cs * st * sf - ss * cf) * vx + (ss * st * sf + cs * cf) * vy + ct * sf * vz,
+        (cs * st * cf + ss * sf) * vx + (ss * st * cf - cs * sf) * vy + ct * cf * vz,
+        dphi - st * dpsi,  # omega_B (_body_rates)
+        cf * dtheta + sf * ct * dpsi,
+        -sf * dtheta + cf * ct * dpsi,
+    )
+
+
 def odometry_to_state(
     position: Vector,
     quaternion: Vector,

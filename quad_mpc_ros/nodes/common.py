@@ -5,6 +5,10 @@
   process exits 0. A configuration error while constructing the node (ValueError,
   ParameterException, FileNotFoundError) is logged as one clear line and gives exit code 1.
   A node may end the spin itself by completing its ``done`` future with an exit code.
+  Executor: rclpy's ``EventsExecutor`` by default (about 0.3-0.4 ms less CPU per node per
+  lockstep step than ``SingleThreadedExecutor``, bench/ROS_LOOP.md), spun by a ``spin_once``
+  loop because its ``spin()`` delivers no callback with these wheels; environment variable
+  ``QUAD_MPC_EXECUTOR=single`` selects the ``SingleThreadedExecutor`` (:data:`EXECUTOR_ENV`).
 - State <-> ``nav_msgs/Odometry`` (REP-147: pose of the body in the world frame, twist in the
   body frame; see :mod:`quad_mpc_ros.core.frames`), U <-> ``geometry_msgs/WrenchStamped``
   (body frame: ``force.z = U1``, ``torque.x = l U2``, ``torque.y = l U3``, ``torque.z = U4``).
@@ -15,6 +19,7 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import fields
 from typing import Any, Callable, Sequence
@@ -108,16 +113,60 @@ def print_help_if_requested(args: Sequence[str] | None, usage: str, executable: 
     return True
 
 
+#: Environment variable choosing the executor of :func:`run_node`: one of :data:`EXECUTORS`.
+EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
+#: Executor names: "events" (default, rclpy.experimental EventsExecutor), "single".
+EXECUTORS = ("events", "single")
+#: spin_once timeout of the events loop (s): how often it looks at the context when idle.
+SPIN_PERIOD = 0.5
+
+
+def executor_name(environ: dict | None = None) -> str:
+    """The executor :func:`run_node` uses, from ``QUAD_MPC_EXECUTOR`` (default "events").
+    Raises ValueError for an unknown name."""
+    env = os.environ if environ is None else environ
+    value = env.get(EXECUTOR_ENV, "").strip().lower() or EXECUTORS[0]
+    if value not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV} must be one of {EXECUTORS}, got {value!r}")
+    return value
+
+
+def make_executor(name: str):
+    """A new executor by name (see :data:`EXECUTORS`)."""
+    if name == "single":
+        return SingleThreadedExecutor()
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    return EventsExecutor()
+
+
+def spin(executor, kind: str) -> None:
+    """Spin until the context shuts down. The events executor's own ``spin()`` delivers no
+    callback with these wheels (bench/ROS_LOOP.md), so it is a ``spin_once`` loop; after a
+    signal, ``spin_once`` raises ExternalShutdownException (caught by :func:`run_node`)."""
+    if kind == "single":
+        executor.spin()
+        return
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=SPIN_PERIOD)
+
+
 def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None) -> int:
     """Initialise rclpy, construct ``factory()``, spin until shutdown or ``node.done``; exit code.
 
     ``name``: logger name for start-up errors. Returns 0 after SIGINT/SIGTERM, the value the
-    node's ``done`` future was completed with (if it has one), or 1 on a configuration error.
+    node's ``done`` future was completed with (if it has one), or 1 on a configuration error
+    (including an unknown ``QUAD_MPC_EXECUTOR``).
     """
+    try:
+        kind = executor_name()
+    except ValueError as exc:
+        get_logger(name).fatal(f"invalid configuration: {exc}")
+        return 1
     rclpy.init(args=None if args is None else list(args))
     node = None
     code = 0
-    executor = SingleThreadedExecutor()
+    executor = make_executor(kind)
     try:
         try:
             node = factory()
@@ -131,7 +180,7 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
             if done.done():
                 code = int(done.result() or 0)
         else:
-            executor.spin()
+            spin(executor, kind)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -209,6 +258,35 @@ def state_to_odometry(
     t.linear.x, t.linear.y, t.linear.z = (float(v) for v in v_b)
     t.angular.x, t.angular.y, t.angular.z = (float(v) for v in w_b)
     return msg
+
+
+class OdometryWriter:
+    """One reused nav_msgs/Odometry refilled from a state given as 12 floats (publish
+    serialises at once, so the message may be refilled right after): the fields of
+    :func:`state_to_odometry`, bitwise, without building a message (two 36-double covariance
+    arrays) and numpy arrays per step."""
+
+    def __init__(self, frame_id: str = "world", child_frame_id: str = "base_link") -> None:
+        self.msg = Odometry()
+        self.msg.header.frame_id = frame_id
+        self.msg.child_frame_id = child_frame_id
+        p, t = self.msg.pose.pose, self.msg.twist.twist
+        self._parts = (p.position, p.orientation, t.linear, t.angular)
+
+    def fill(self, s: Sequence[float], stamp: Time) -> Odometry:
+        """The reused message for state s (12 floats) stamped ``stamp``. Non-finite states are
+        written as they are (NaN quaternion, world velocity), as :func:`state_to_odometry`."""
+        if math.isfinite(sum(s)) or all(math.isfinite(v) for v in s):
+            v = frames.state_to_odometry_floats(s)
+        else:
+            v = (s[0], s[1], s[2], math.nan, math.nan, math.nan, math.nan, *s[6:12])
+        pos, quat, lin, ang = self._parts
+        self.msg.header.stamp = stamp
+        pos.x, pos.y, pos.z = float(v[0]), float(v[1]), float(v[2])
+        quat.x, quat.y, quat.z, quat.w = float(v[3]), float(v[4]), float(v[5]), float(v[6])
+        lin.x, lin.y, lin.z = float(v[7]), float(v[8]), float(v[9])
+        ang.x, ang.y, ang.z = float(v[10]), float(v[11]), float(v[12])
+        return self.msg
 
 
 def odometry_arrays(msg: Odometry) -> tuple[list[float], list[float], list[float], list[float]]:

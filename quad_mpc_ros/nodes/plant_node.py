@@ -30,6 +30,7 @@ Parameters (declared in plant_parameters, shown with defaults in config/plant.ya
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any
@@ -44,7 +45,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from .. import names
-from ..core.dynamics import step as plant_step
+from ..core.dynamics import Plant
 from ..core.episode import hover_state
 from ..core.lockstep import Action, CommandHold, Lockstep, Phase
 from . import common, plant_parameters
@@ -80,6 +81,10 @@ class PlantNode(LifecycleNode):
         self.lockstep = Lockstep(self.cfg.lockstep)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
+        # the state as 12 floats between steps; one reused Odometry and Clock (issue 12)
+        self._plant = Plant(self.params, self.params.dt, self.cfg.substeps)
+        self._odom = common.OdometryWriter(self.cfg.world_frame, self.cfg.body_frame)
+        self._clock_msg = Clock()
         self._restart_state()
         o = common.qos_overrides()
         pub = lambda t, n, q: self.create_publisher(t, n, q, qos_overriding_options=o)  # noqa: E731
@@ -134,7 +139,7 @@ class PlantNode(LifecycleNode):
 
     # -- stepping -------------------------------------------------------------------------
     def _restart_state(self) -> None:
-        self._x = hover_state(self._initial_position, self._initial_yaw)
+        self._plant.reset(hover_state(self._initial_position, self._initial_yaw))
         self._u = self._hover.copy()
         self._hold = CommandHold(self._hover, self.command_timeout)
         self._diverged_logged, self._held_logged = False, -1
@@ -152,8 +157,9 @@ class PlantNode(LifecycleNode):
 
     def _publish(self, stamp) -> None:
         if self._clock_pub is not None:
-            self._clock_pub.publish(Clock(clock=stamp))
-        self._odom_pub.publish(common.state_to_odometry(self._x, stamp, self.cfg.world_frame, self.cfg.body_frame))
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+        self._odom_pub.publish(self._odom.fill(self._plant.floats, stamp))
 
     def _offer(self) -> None:
         """Lockstep: publish step k, or hold it for subscribers (logged once per step)."""
@@ -166,9 +172,15 @@ class PlantNode(LifecycleNode):
             self._held_logged = ls.k
             self.get_logger().info(f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
 
+    @property
+    def state(self) -> np.ndarray:
+        """(12,) current plant state (a new array)."""
+        return self._plant.state
+
     def _integrate(self, u: np.ndarray) -> None:
-        self._x = plant_step(self._x, u, self.params, self.params.dt, self.cfg.substeps)
-        if not np.all(np.isfinite(self._x)) and not self._diverged_logged:
+        s = self._plant.step(u)
+        finite = math.isfinite(sum(s)) or all(math.isfinite(v) for v in s)  # scalar check
+        if not finite and not self._diverged_logged:
             self.get_logger().error("state became non-finite (diverging controller?); call reset")
             self._diverged_logged = True
 

@@ -1,0 +1,49 @@
+"""nodes.common helpers that need no ROS graph: executor choice, the reused Odometry."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core import frames
+from quad_mpc_ros.nodes import common
+
+
+def test_executor_name_default_single_and_unknown():
+    assert common.executor_name({}) == "events"
+    assert common.executor_name({common.EXECUTOR_ENV: " Single "}) == "single"
+    with pytest.raises(ValueError, match=common.EXECUTOR_ENV):
+        common.executor_name({common.EXECUTOR_ENV: "multi"})
+
+
+def _fields(msg) -> list[float]:
+    p, t = msg.pose.pose, msg.twist.twist
+    return [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
+            p.orientation.z, p.orientation.w, t.linear.x, t.linear.y, t.linear.z,
+            t.angular.x, t.angular.y, t.angular.z]
+
+
+def test_odometry_writer_bitwise_equal_to_state_to_odometry():
+    rng = np.random.default_rng(3)
+    writer = common.OdometryWriter("odom", "body")
+    for i in range(500):
+        x = rng.normal(size=12) * rng.choice([1e-3, 1.0, 30.0])
+        x[3:5] = rng.uniform(-1.5, 1.5, 2)
+        stamp = common.ns_to_stamp(i * 100_000_000)
+        want = common.state_to_odometry(x, stamp, "odom", "body")
+        got = writer.fill(x.tolist(), stamp)
+        assert _fields(got) == _fields(want)  # bit for bit: the lockstep cost depends on it
+        assert got.header.stamp == want.header.stamp
+        assert (got.header.frame_id, got.child_frame_id) == ("odom", "body")
+        assert list(frames.state_to_odometry_floats(x.tolist())) == _fields(want)
+
+
+def test_odometry_writer_keeps_non_finite_state_visible():
+    x = np.arange(12, dtype=float) * 0.1
+    x[7] = math.nan
+    want = common.state_to_odometry(x, common.ns_to_stamp(0))
+    got = common.OdometryWriter().fill(x.tolist(), common.ns_to_stamp(0))
+    a, b = np.array(_fields(got)), np.array(_fields(want))
+    assert np.array_equal(np.isnan(a), np.isnan(b)) and np.isnan(a[3:7]).all()
+    assert np.array_equal(a[~np.isnan(a)], b[~np.isnan(b)])
