@@ -476,7 +476,10 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None,
             for p in params:
                 argv += ["-p", p]
             log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")
-            procs.append((subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT), log))
+            # cwd outside any source tree: ``python -m`` puts the cwd before PYTHONPATH, which
+            # would run the tree the bench was started from instead of ``code``
+            procs.append((subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                           cwd=logs), log))
         child = subprocess.run(
             [sys.executable, str(Path(__file__).resolve()), "--probe", str(n),
              *(str(p.pid) for p, _ in procs)],
