@@ -459,8 +459,11 @@ class _Shift:
     s_ref: np.ndarray
 
 
-_ZEROS4 = np.zeros(4)
-_ZEROS12 = np.zeros(12)
+def _finite(v: np.ndarray) -> bool:
+    """Whether every entry of the small vector v is finite: a finite sum of its floats has no
+    inf or NaN (cheaper than isfinite and its reduction); a sum that overflows is checked
+    entry by entry."""
+    return math.isfinite(sum(v.tolist())) or bool(np.isfinite(v).all())
 
 
 def _plan_dict(g: np.ndarray, du: np.ndarray, dx: np.ndarray, dx0: np.ndarray,
@@ -513,6 +516,8 @@ class MPC:
             self.estimator = DisturbanceEstimator(params, self.dt, options.discretization,
                                                   self._yaw, options.estimator)
         self._last_u: np.ndarray | None = None
+        self._target_key: list | None = None  # values of the last checked target ...
+        self._target = np.zeros(4)  # ... and its (4,) array (read-only, solutions keep it)
 
     # ------------------------------------------------------------------ set-up
     def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
@@ -635,30 +640,38 @@ class MPC:
     # ------------------------------------------------------------------ per step
     def error_state(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
         """dX (12,) = X - X_target with the yaw error wrapped to [-pi, pi)."""
-        dx = x.copy()
-        dx[0:3] -= target[0:3]
-        dx[5] = (x[5] - target[3] + math.pi) % (2.0 * math.pi) - math.pi
-        return dx
+        s = x.tolist()  # on floats: the same IEEE operations, without numpy's per-call cost
+        t = target.tolist() if isinstance(target, np.ndarray) else list(target)
+        s[5] = (s[5] - t[3] + math.pi) % (2.0 * math.pi) - math.pi
+        s[0] -= t[0]
+        s[1] -= t[1]
+        s[2] -= t[2]
+        return np.array(s)
 
     def _check_inputs(self, x: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x (12,), target (4,), a new array) from the caller's values; raises ValueError on
-        bad shapes or non-finite values. ``v @ 0`` is 0 for finite v and NaN otherwise: one
-        product instead of an isfinite array and its reduction."""
+        """(x (12,), target (4,)) from the caller's values; raises ValueError on bad shapes or
+        non-finite values. The target array is the step's own (never changed afterwards): the
+        last checked one is reused while the caller passes the same values (the usual case)."""
         x = np.asarray(x, dtype=float)
         if x.shape != (12,):
             raise ValueError(f"x must have shape (12,), got {x.shape}")
-        if x @ _ZEROS12 != 0.0:
-            raise ValueError(f"x must be finite, got {x.tolist()}")
-        target = np.asarray(target, dtype=float)
-        if target.shape == (3,):
+        if not math.isfinite(sum(x.tolist())) and not np.isfinite(x).all():  # a finite sum:
+            raise ValueError(f"x must be finite, got {x.tolist()}")  # no inf, no NaN
+        t = target if isinstance(target, np.ndarray) else np.asarray(target, dtype=float)
+        key = t.tolist()
+        if key == self._target_key:
+            return x, self._target
+        t = np.asarray(t, dtype=float)
+        if t.shape == (3,):
             tgt = np.zeros(4)
-            tgt[:3] = target
-        elif target.shape == (4,):
-            tgt = target.copy()  # kept by the solution (its plan is computed on demand)
+            tgt[:3] = t
+        elif t.shape == (4,):
+            tgt = t.copy()
         else:
-            raise ValueError(f"target must have shape (3,) or (4,), got {target.shape}")
-        if tgt @ _ZEROS4 != 0.0:
-            raise ValueError(f"target must be finite, got {target.tolist()}")
+            raise ValueError(f"target must have shape (3,) or (4,), got {t.shape}")
+        if not np.isfinite(tgt).all():
+            raise ValueError(f"target must be finite, got {t.tolist()}")
+        self._target_key, self._target = key, tgt
         return x, tgt
 
     def solve(
@@ -745,7 +758,8 @@ class MPC:
             maps = prob.maps
             w = maps.cf_step @ dx0  # [dU_0; U1 - Ue1; bounded states] at G = M dX0
             y = w[4:] + maps.cf_add
-            if ((maps.cf_lo <= y) & (y <= maps.cf_hi)).all():  # eq. 12 holds: the QP optimum
+            inside = (maps.cf_lo <= y) & (y <= maps.cf_hi)  # eq. 12 row by row
+            if np.count_nonzero(inside) == len(y):  # every bound holds: the QP optimum
                 return self._closed_form_solution(prob, dx0, target, w[:4], t0)
         g, status, iters = self._solve_qp(prob, dx0)
         if g is None or not np.all(np.isfinite(g)):
@@ -759,7 +773,7 @@ class MPC:
         lim, n = self.params.limits, self.horizon
         u = self.ue + du0
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
-        if u @ _ZEROS4 != 0.0:  # non-finite
+        if not _finite(u):
             return self._fallback(dx0, target, "non-finite input", 0, t0)
         ue, q, r = self.ue, self.q, self.r
 
@@ -1002,7 +1016,7 @@ class MPC:
         maps = prob.maps
         u = self.ue + (maps.ux0 @ dx0 + maps.ug0 @ g)  # dU_0 rows of eqs. 10-11
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
-        if u @ _ZEROS4 != 0.0:  # non-finite
+        if not _finite(u):
             return self._fallback(dx0, target, "non-finite input", iters, t0)
         self._prev_g = g
         ue, q, r = self.ue, self.q, self.r
