@@ -379,7 +379,8 @@ class StepMaps:
     form is feasible iff cf_lo <= cf_step[4:] dX0 + cf_add <= cf_hi (eq. 12).
     qp_lo, qp_hi (N + B,): the constant parts of the hard QP bounds [u1 limits - m g; -+bound];
     bound_tol (B,): bound + the hard answer's tolerance; ux0 (4, 12), ug0 (4, 4N): the dU_0
-    rows of ux, ug.
+    rows of ux, ug; hard_finite: whether the constant parts of the hard bounds are finite
+    (then the back-end's inf mapping is skipped).
     """
 
     cf_step: np.ndarray
@@ -391,6 +392,7 @@ class StepMaps:
     bound_tol: np.ndarray
     ux0: np.ndarray
     ug0: np.ndarray
+    hard_finite: bool = True
 
 
 #: Tolerance (rad, rad/s) on the state bounds of a hard-QP answer (the solvers' own tolerance).
@@ -408,7 +410,8 @@ def step_maps(pred: Prediction, rows: BoundedRows, cf_check: np.ndarray, cf_plan
     qp_lo = np.concatenate([np.full(n, lim.u1_min - hover_thrust), -rows.bound])
     qp_hi = np.concatenate([np.full(n, lim.u1_max - hover_thrust), rows.bound])
     return StepMaps(cf_step, cf_add, cf_lo, cf_hi, qp_lo, qp_hi, rows.bound + HARD_TOL,
-                    np.ascontiguousarray(pred.ux[:4]), np.ascontiguousarray(pred.ug[:4]))
+                    np.ascontiguousarray(pred.ux[:4]), np.ascontiguousarray(pred.ug[:4]),
+                    bool(np.isfinite(qp_lo).all() and np.isfinite(qp_hi).all()))
 
 
 @dataclass
@@ -762,7 +765,7 @@ class MPC:
             if np.count_nonzero(inside) == len(y):  # every bound holds: the QP optimum
                 return self._closed_form_solution(prob, dx0, target, w[:4], t0)
         g, status, iters = self._solve_qp(prob, dx0)
-        if g is None or not np.all(np.isfinite(g)):
+        if g is None or not _finite(g):
             return self._fallback(dx0, target, status, iters, t0)
         return self._make_solution(dx0, target, g, status, "qp", iters, t0)
 
@@ -947,7 +950,7 @@ class MPC:
         s_off: bounded-state rows at G = 0 when not csx dX0."""
         off = prob.csx @ dx0 if s_off is None else s_off
         limit = prob.maps.bound_tol if tol == HARD_TOL else prob.bound + tol
-        return bool((np.abs(prob.cs @ g + off) <= limit).all())
+        return np.count_nonzero(np.abs(prob.cs @ g + off) <= limit) == len(limit)
 
     def _warm_start(self) -> np.ndarray | None:
         """(4N,) shifted previous plan (the law takes over at the end), or None."""
@@ -958,18 +961,20 @@ class MPC:
         return np.concatenate([g[4:], np.zeros(4)])
 
     def _hard_bounds(self, prob: _Problem, dx0: np.ndarray,
-                     offsets: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi) of the hard QP rows [U1; bounded states] (the same values as
-        ``_bounds(soft=False)``, from the preallocated constant parts)."""
+                     offsets: tuple[np.ndarray, np.ndarray] | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(lo, hi, s_off) of the hard QP rows [U1; bounded states] (lo, hi: the same values
+        as ``_bounds(soft=False)``, from the preallocated constant parts; s_off: the
+        bounded-state rows at G = 0)."""
         maps = prob.maps
+        n = self.horizon
         if offsets is None:
-            n = self.horizon
             off = np.empty(len(maps.qp_lo))
             np.dot(prob.cux, dx0, out=off[:n])
             np.dot(prob.csx, dx0, out=off[n:])
         else:
             off = np.concatenate(offsets)
-        return maps.qp_lo - off, maps.qp_hi - off
+        return maps.qp_lo - off, maps.qp_hi - off, off[n:]
 
     def _solve_qp(self, prob: _Problem, dx0: np.ndarray, qg: np.ndarray | None = None,
                   offsets: tuple[np.ndarray, np.ndarray] | None = None,
@@ -986,11 +991,14 @@ class MPC:
             qg = prob.f @ dx0
         self.prepare()
         warm = self._warm_start() if getattr(prob.hard, "warm_starts", True) else None
-        lo, hi = self._hard_bounds(prob, dx0, offsets)
-        res = prob.hard.solve(qg, lo, hi, warm)
+        lo, hi, s_off = self._hard_bounds(prob, dx0, offsets)
+        trusted = getattr(prob.hard, "solve_finite", None)  # hard bounds are finite
+        if trusted is not None and prob.maps.hard_finite:
+            res = trusted(qg, lo, hi)
+        else:
+            res = prob.hard.solve(qg, lo, hi, warm)
         iters = res.iterations
-        if res.ok and self._within(prob, dx0, res.x,
-                                   s_off=None if offsets is None else offsets[1]):
+        if res.ok and self._within(prob, dx0, res.x, s_off=s_off):
             return res.x, res.status, iters
         if prob.soft is None:
             prob.soft = make_backend(o.solver, *self._soft_matrices(prob), o.qp)

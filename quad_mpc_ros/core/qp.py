@@ -198,9 +198,15 @@ class DaqpBackend:
         active set, so ``x0`` is not needed. Raises nothing for a failed solve (see
         :class:`QpResult`)."""
         lo, hi = self._finite(lo, -1.0), self._finite(hi, 1.0)
-        self._model.update(f=np.asarray(q, dtype=float), bupper=hi, blower=lo)
+        return self.solve_finite(np.asarray(q, dtype=float), lo, hi)
+
+    def solve_finite(self, q: FloatArray, lo: FloatArray, hi: FloatArray) -> QpResult:
+        """:meth:`solve` for float arrays q (n,), lo, hi (m,) whose bounds are all finite (the
+        caller guarantees it, e.g. the MPC's hard QP): no inf mapping, same answer."""
+        self._model.update(f=q, bupper=hi, blower=lo)
         x, _fval, flag, info = self._model.solve()
-        ok = flag in (1, 2) and x is not None and bool(np.all(np.isfinite(x)))
+        ok = flag in (1, 2) and x is not None and (
+            math.isfinite(x.sum()) or bool(np.isfinite(x).all()))  # finite sum: no inf/NaN
         return QpResult(
             x=np.array(x, dtype=float) if ok else None,
             ok=ok,
