@@ -17,8 +17,15 @@ from ros_node_helpers import Collector
 
 from quad_mpc_ros.commands import bringup
 from quad_mpc_ros.core.episode import run_episode
+from quad_mpc_ros.core.mpc_config import mpc_options_from_files
+from quad_mpc_ros.core.params import QuadParams
 from quad_mpc_ros.core.weights import PAPER_LEARNED
+from quad_mpc_ros.resources import config_path
 from quad_mpc_ros.nodes import common
+
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
 
 REPO = Path(__file__).resolve().parent.parent
 QUAD_MPC = [sys.executable, "-m", "quad_mpc_ros.cli"]
@@ -42,7 +49,16 @@ def test_bringup_in_a_namespace_flies_and_stops_cleanly(ros, tmp_path):
         # the MPC answers in the namespace: the vehicle moves toward the target (origin)
         states = [common.odometry_to_state(m) for m in odom.messages]
         dist = [float(np.linalg.norm(x[0:3])) for x in states]
-        assert dist[-1] <= dist[0] + 1e-9 and dist[-1] < 9.6
+        # lockstep: step k is stamped k*dt; the offline episode over the same steps gives the
+        # distance the vehicle must close (at least half of it, the rest is slack for held steps)
+        steps = [round(common.stamp_to_ns(m.header.stamp) / (QuadParams().dt * 1e9)) for m in odom.messages]
+        offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, steps=steps[-1])
+        offline_dist = np.linalg.norm(offline.states[:, 0:3], axis=1)
+        closed = float(offline_dist[steps[0]] - offline_dist[steps[-1]])
+        assert closed > 0.0, (steps[0], steps[-1])
+        assert dist[-1] <= dist[0] + 1e-9 and dist[-1] < dist[0] - 0.5 * closed, (dist[0], dist[-1], closed)
+        print(f"bringup: steps {steps[0]}..{steps[-1]}, closed {dist[0] - dist[-1]:.3f} m "
+              f"(offline {closed:.3f} m)")
         assert proc.wait(timeout=60) == 0, (tmp_path / "bringup.log").read_text()
     finally:
         if proc.poll() is None:
@@ -104,7 +120,8 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
     res = ros.run(QUAD_MPC + ["demo", "--out", str(out)], timeout=180)
     assert res.returncode == 0, res.stdout + res.stderr
     s = json.loads((out / "summary.json").read_text())
-    offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r)
+    offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r,
+                          options=mpc_options_from_files([config_path("mpc.yaml")]))
     assert s["steps"] == 150
     assert s["cost"] == pytest.approx(offline.cost, rel=1e-6)
     assert s["final_error"] == pytest.approx(offline.final_position_error, rel=1e-6)
@@ -114,11 +131,11 @@ def test_demo_flies_the_paper_episode(ros, tmp_path):
                  "fig6_perturbations.png"):
         assert (out / name).stat().st_size > 0
     # the whole flight is in the log, readable by an independent reader (rosbags) ...
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     assert s["mcap"] is not None
     counts: dict[str, int] = {}
-    with AnyReader([out / "flight.mcap"]) as reader:
+    with highlevel.AnyReader([out / "flight.mcap"]) as reader:
         for conn, _t, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1

@@ -20,6 +20,10 @@ from quad_mpc_ros.mcap_io.reader import LogReader, McapLogError, TruncatedLogErr
 from quad_mpc_ros.mcap_io.recover import recover
 from quad_mpc_ros.mcap_io.writer import McapLogWriter, WriterOptions
 
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
+
 TYPES = {
     "/odom": "nav_msgs/msg/Odometry",
     "/cmd/wrench": "geometry_msgs/msg/WrenchStamped",
@@ -128,13 +132,13 @@ def test_split_type_name_rejects_malformed(bad):
 @pytest.mark.parametrize("type_name", [*TYPES.values(), "rosgraph_msgs/msg/Clock", "rcl_interfaces/msg/Log"])
 def test_full_definition_hash_matches_ros_build(type_name):
     """rosbags' RIHS01 of our concatenated text == the hash the ROS build generated."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    typesys = pytest.importorskip("rosbags.typesys", reason=NO_ROSBAGS)
 
     cache = defs.DefinitionCache()
     definition = cache.definition(type_name)
     assert definition.encoding == defs.ENCODING_MSG
-    store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(definition.text, type_name))
+    store = typesys.get_typestore(typesys.Stores.EMPTY)
+    store.register(typesys.get_types_from_msg(definition.text, type_name))
     expected = cache.type_hash(type_name)
     assert expected and expected.startswith("RIHS01_")
     assert store.hash_rihs01(type_name) == expected
@@ -166,7 +170,7 @@ def test_missing_definition_gives_empty_schema_not_crash():
 
 # -- QoS metadata ---------------------------------------------------------------------------
 def test_qos_yaml_round_trip_and_rosbags_reads_it():
-    from rosbags.rosbag2.metadata import parse_qos
+    parse_qos = pytest.importorskip("rosbags.rosbag2.metadata", reason=NO_ROSBAGS).parse_qos
 
     profiles = [
         qos.make_profile(reliability=2, durability=1, depth=5, deadline_ns=1_500_000_000),
@@ -235,7 +239,7 @@ def test_adapt_request_to_offers(offers, expected):
 
 # -- writer / reader ------------------------------------------------------------------------
 def test_round_trip_own_reader_rclpy_and_rosbags(tmp_path):
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     path = tmp_path / "log.mcap"
     written = write_sample_log(path, count=3)
@@ -257,7 +261,7 @@ def test_round_trip_own_reader_rclpy_and_rosbags(tmp_path):
     dyn = [reader.decode(m) for m in got if m.topic == "/mpc/status"]
     assert dyn[2].status[0].values[0].value == "1.0" and dyn[2].status[0].message == "iteration 2"
 
-    with AnyReader([path]) as ar:
+    with highlevel.AnyReader([path]) as ar:
         assert {c.topic: c.msgtype for c in ar.connections} == TYPES
         for c in ar.connections:
             assert ar.typestore.hash_rihs01(c.msgtype) == topics[c.topic].type_hash
@@ -364,7 +368,7 @@ def _truncation_points(size: int) -> list[int]:
 
 def test_truncated_anywhere_recovers_a_prefix(tmp_path):
     """Cut a complete log at many offsets: readers refuse it clearly, recovery keeps a prefix."""
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     full = tmp_path / "full.mcap"
     written = write_sample_log(full, count=6, options=WriterOptions(chunk_size=1500))
@@ -383,7 +387,7 @@ def test_truncated_anywhere_recovers_a_prefix(tmp_path):
         assert report.messages == len(got) >= previous
         previous = len(got)
         counts.append(previous)
-        with AnyReader([out]) as ar:
+        with highlevel.AnyReader([out]) as ar:
             assert sum(1 for _ in ar.messages()) == len(got)
     assert counts[0] == 0  # cut inside the first chunk
     assert counts[-1] == len(written)  # cut in the summary: every chunk is intact

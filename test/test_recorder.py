@@ -18,6 +18,10 @@ from quad_mpc_ros.mcap_io.qos import parse_qos_yaml
 from quad_mpc_ros.mcap_io.reader import LogReader, TruncatedLogError, deserialize_ros, message_class
 from quad_mpc_ros.mcap_io.recover import recover
 
+# rosbags, the independent reader these tests compare against, comes from pip (rosdep key
+# python3-rosbags-pip): an install without it skips those checks with this reason.
+NO_ROSBAGS = "rosbags (test dependency, rosdep key python3-rosbags-pip) is not installed"
+
 DISCOVERY_TIMEOUT = 30.0
 
 
@@ -39,7 +43,7 @@ def readable_count(path: Path, topic: str) -> int:
 
 
 def test_round_trip_all_types_sigint(ros, tmp_path):
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
 
     out = tmp_path / "run.mcap"
     rec = start_recorder(ros, out)
@@ -74,7 +78,7 @@ def test_round_trip_all_types_sigint(ros, tmp_path):
         assert any(m.publish_time < m.log_time for m in got)  # source time, not a copy
         assert [m.log_time for m in got] == sorted(m.log_time for m in got)
 
-    with AnyReader([out]) as ar:
+    with highlevel.AnyReader([out]) as ar:
         conns = {c.topic: c for c in ar.connections if c.topic in TYPES}
         assert {t: c.msgtype for t, c in conns.items()} == TYPES
         for topic, conn in conns.items():
@@ -139,7 +143,7 @@ def test_qos_matching_and_topic_selection_from_param_file(ros, tmp_path):
 
 
 def test_sigkill_keeps_every_closed_chunk(ros, tmp_path):
-    from rosbags.highlevel import AnyReader
+    highlevel = pytest.importorskip("rosbags.highlevel", reason=NO_ROSBAGS)
     from std_msgs.msg import String
 
     out = tmp_path / "killed.mcap"
@@ -164,7 +168,7 @@ def test_sigkill_keeps_every_closed_chunk(ros, tmp_path):
     values = [int(deserialize_ros(m).data) for m in LogReader(fixed).messages(["/seq"])]
     assert values == list(range(len(values))), "a prefix, in order, nothing duplicated"
     assert 200 <= len(values) <= 400
-    with AnyReader([fixed]) as ar:
+    with highlevel.AnyReader([fixed]) as ar:
         conn = next(c for c in ar.connections if c.topic == "/seq")
         assert [int(ar.deserialize(raw, conn.msgtype).data) for _c, _t, raw in ar.messages([conn])] == values
 
@@ -180,10 +184,12 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def readme_recipe() -> list[list[str]]:
-    """The README's ``ros2 run quad_mpc_ros ...`` lines, split (executable first)."""
-    lines = [ln.split("#")[0].split() for ln in (REPO / "README.md").read_text().splitlines()
-             if ln.startswith("ros2 run quad_mpc_ros ")]
-    return [ln[3:] for ln in lines]
+    """The ``ros2 run quad_mpc_ros ...`` lines of the README's first "Quick start with ROS"
+    block, split (executable first)."""
+    from readme_recipes import code_blocks, commands
+
+    block = code_blocks("Quick start with ROS")[0]
+    return [cmd[3:] for cmd in commands(block) if cmd[:3] == ["ros2", "run", "quad_mpc_ros"]]
 
 
 def test_readme_ros2_run_recipe_records_from_the_first_step(ros, tmp_path):

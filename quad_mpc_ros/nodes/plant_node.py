@@ -25,8 +25,8 @@ hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected
 
 Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
 ``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
-``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``,
-``world_frame`` (world), ``body_frame``, ``hardware_id``, ``vehicle.*``.
+``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``, ``wind_force``
+(constant world-frame force, N), ``world_frame`` (world), ``body_frame``, ``hardware_id``, ``vehicle.*``.
 """
 from __future__ import annotations
 
@@ -83,6 +83,7 @@ class PlantNode(LifecycleNode):
         self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         # the state as 12 floats between steps; one reused Odometry and Clock (issue 12)
         self._plant = Plant(self.params, self.params.dt, self.cfg.substeps)
+        self._wind = tuple(self.cfg.wind_force) if any(self.cfg.wind_force) else None
         self._odom = common.OdometryWriter(self.cfg.world_frame, self.cfg.body_frame)
         self._clock_msg = Clock()
         self._restart_state()
@@ -178,7 +179,7 @@ class PlantNode(LifecycleNode):
         return self._plant.state
 
     def _integrate(self, u: np.ndarray) -> None:
-        s = self._plant.step(u)
+        s = self._plant.step(u, self._wind)
         finite = math.isfinite(sum(s)) or all(math.isfinite(v) for v in s)  # scalar check
         if not finite and not self._diverged_logged:
             self.get_logger().error("state became non-finite (diverging controller?); call reset")
