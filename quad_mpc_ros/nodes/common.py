@@ -328,6 +328,26 @@ def u_to_wrench(
     return msg
 
 
+class WrenchWriter:
+    """One reused geometry_msgs/WrenchStamped refilled with U (the fields of
+    :func:`u_to_wrench`, bitwise): a command per step without building a message."""
+
+    def __init__(self, arm_length: float, frame_id: str = "base_link") -> None:
+        self.arm_length = arm_length
+        self.msg = WrenchStamped()
+        self.msg.header.frame_id = frame_id
+
+    def fill(self, u: Sequence[float], stamp: Time) -> WrenchStamped:
+        """The reused message for U (4,) [U1 (N), U2 (N), U3 (N), U4 (N m)] stamped ``stamp``."""
+        msg, w = self.msg, self.msg.wrench
+        msg.header.stamp = stamp
+        w.force.z = float(u[0])
+        w.torque.x = float(self.arm_length * u[1])
+        w.torque.y = float(self.arm_length * u[2])
+        w.torque.z = float(u[3])
+        return msg
+
+
 def wrench_to_u(msg: WrenchStamped, arm_length: float) -> np.ndarray:
     """Body-frame geometry_msgs/WrenchStamped -> U (4,); force.x/.y are not actuated (ignored)."""
     w = msg.wrench

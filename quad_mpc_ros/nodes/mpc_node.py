@@ -9,8 +9,8 @@ Topics (relative; QoS overrides on all, config/qos_overrides.yaml): subscribes `
 REP-147; best effort, depth 5), ``setpoint`` (PoseStamped) and ``trajectory`` (MultiDOFJointTrajectory,
 mav_msgs style: timed transforms, optional velocities / accelerations; times from the header stamp,
 node clock, stamp 0 = now), both in ``world_frame``; publishes per odometry ``cmd/wrench`` (body frame,
-odometry's stamp), ``mpc/status`` (DiagnosticArray, keys of mpc_messages.status_values) and, while
-subscribed, ``mpc/disturbance`` (Vector3Stamped: d̂, N, world frame; zeros in paper mode),
+odometry's stamp) and, while subscribed, ``mpc/status`` (DiagnosticArray, keys of
+mpc_messages.status_values), ``mpc/disturbance`` (Vector3Stamped: d̂, N, world frame; zeros in paper mode),
 ``mpc/perturbation`` (g, (N, 4)), ``mpc/predicted_path``, ``mpc/markers``; ``/diagnostics`` ~1 Hz.
 Control runs on message stamps, timers on a steady clock (per-vehicle ``-r /clock:=/<ns>/clock``).
 
@@ -108,6 +108,7 @@ class MpcNode(LifecycleNode):
         self._entities = [self._cmd_pub, self._pert_pub, self._dist_pub, self._path_pub, self._marker_pub, self._status_pub,
                           self._diag_pub, *subs, *timers]
         self._path = mpc_messages.PathBuilder(self.world_frame, common.seconds_to_ns(self.params.dt))
+        self._wrench = common.WrenchWriter(self.params.l, self.body_frame)
         self.rejected, self._ignored, self._stale, self._frames_warned = {"setpoint": 0, "trajectory": 0}, 0, False, False
         self._last_odom_time, self._last_stamp, self._last_result = time.monotonic(), None, None
 
@@ -154,7 +155,7 @@ class MpcNode(LifecycleNode):
         else:
             _, _, v, w = common.odometry_arrays(msg)
             result = self.loop.step(x, v, w, ns)
-        self._cmd_pub.publish(common.u_to_wrench(result.u, self.params.l, msg.header.stamp, self.body_frame))
+        self._cmd_pub.publish(self._wrench.fill(result.u, msg.header.stamp))  # reused message
         if result.kind == "repeated":
             return
         if result.kind == "invalid":
@@ -186,6 +187,10 @@ class MpcNode(LifecycleNode):
             self._marker_pub.publish(mpc_messages.markers_msg(result, self.world_frame, stamp))
 
     def _publish_status(self, stamp, level: bytes, message: str, result: StepResult | None) -> None:
+        """``mpc/status`` (volatile): built only while someone subscribes (its key/values and
+        the plan cost it reports cost ~0.3 ms per step)."""
+        if not self._status_pub.get_subscription_count():
+            return
         values = mpc_messages.status_values(
             self.loop, stamp, None if result is None else result.solution, message,
             result if result is not None else self._last_result, self._stale,
