@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """nodes.common helpers that need no ROS graph: executor choice, the reused Odometry."""
 from __future__ import annotations
 
