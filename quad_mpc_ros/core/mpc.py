@@ -765,7 +765,7 @@ class MPC:
             if np.count_nonzero(inside) == len(y):  # every bound holds: the QP optimum
                 return self._closed_form_solution(prob, dx0, target, w[:4], t0)
         g, status, iters = self._solve_qp(prob, dx0)
-        if g is None or not _finite(g):
+        if g is None or not (math.isfinite(g.sum()) or np.isfinite(g).all()):  # finite sum: no inf/NaN
             return self._fallback(dx0, target, status, iters, t0)
         return self._make_solution(dx0, target, g, status, "qp", iters, t0)
 
