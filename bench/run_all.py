@@ -214,6 +214,7 @@ def markdown(results: dict) -> str:
         f"{m['loadavg_at_start']}; {m['platform']}",
         f"- Python {m['python']}; {v}; OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}",
         "- shared, noisy machine: compare figures within this table (same run), not across runs.",
+        "- issue 12: the figures before it in bench/BEFORE.md, its closing note in bench/AFTER.md.",
         "",
         "| metric | value | target | met |",
         "|---|---|---|---|",

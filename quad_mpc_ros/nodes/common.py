@@ -140,14 +140,20 @@ def make_executor(name: str):
     return EventsExecutor()
 
 
-def spin(executor, kind: str) -> None:
-    """Spin until the context shuts down. The events executor's own ``spin()`` delivers no
-    callback with these wheels (bench/ROS_LOOP.md), so it is a ``spin_once`` loop; after a
-    signal, ``spin_once`` raises ExternalShutdownException (caught by :func:`run_node`)."""
+def spin(executor, kind: str, done=None) -> None:
+    """Spin until the context shuts down or the future ``done`` completes. The events
+    executor's own ``spin()`` delivers no callback with these wheels, and its
+    ``spin_until_future_complete`` is not woken by a future completed from another thread
+    (the tuner's worker): so it is a ``spin_once`` loop that looks at both every event or
+    :data:`SPIN_PERIOD`; after a signal, ``spin_once`` raises ExternalShutdownException (caught
+    by :func:`run_node`)."""
     if kind == "single":
-        executor.spin()
+        if done is None:
+            executor.spin()
+        else:
+            executor.spin_until_future_complete(done)
         return
-    while rclpy.ok():
+    while rclpy.ok() and (done is None or not done.done()):
         executor.spin_once(timeout_sec=SPIN_PERIOD)
 
 
@@ -176,7 +182,7 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
         executor.add_node(node)
         done = getattr(node, "done", None)
         if done is not None:
-            executor.spin_until_future_complete(done)
+            spin(executor, kind, done)
             if done.done():
                 code = int(done.result() or 0)
         else:
