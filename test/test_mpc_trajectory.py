@@ -124,6 +124,9 @@ def test_trajectory_in_lockstep_equals_the_offline_episode_with_the_same_referen
     offline = run_episode(PAPER_LEARNED.q, PAPER_LEARNED.r, x0=hover_state(pts.positions[0]), target=target,
                           steps=STEPS, reference=reference)
     np.testing.assert_allclose(states, offline.states, atol=1e-8)
+    # commands travel on their own topic: the last one may arrive after the last odometry
+    cmd.wait(ros, lambda c: all(k * DT_NS in c.by_stamp for k in range(STEPS)), 10, "command per step",
+             outputs(mpc))
     inputs = np.array([common.wrench_to_u(cmd.by_stamp[k * DT_NS], P.l) for k in range(STEPS)])
     np.testing.assert_allclose(inputs, offline.inputs, rtol=1e-8, atol=1e-8)
     err = np.linalg.norm(states[1:, 0:3] - offline.targets[1:, 0:3], axis=1)
