@@ -27,12 +27,17 @@ def flight_log(tmp_path_factory):
     w.add_topic("/uav1/odom", "nav_msgs/msg/Odometry")
     w.add_topic("/uav1/mpc/status", "diagnostic_msgs/msg/DiagnosticArray")
     w.add_topic("/uav1/mpc/perturbation", "std_msgs/msg/Float64MultiArray")
+    stale = DiagnosticArray()  # a STALE status of the node's timer, before any target: []
+    stale.status = [DiagnosticStatus(name="mpc", message="no odometry for 1.9 s", values=[
+        KeyValue(key="stage_cost", value="nan"), KeyValue(key="target", value="[]")])]
     for k, x in enumerate(res.states):
         t_ns = 1_000_000_000 + k * 100_000_000
         od = Odometry()
         od.header.stamp.sec, od.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = map(float, x[:3])
         w.write("/uav1/odom", serialize_message(od), t_ns)
+        if k == 0:
+            w.write("/uav1/mpc/status", serialize_message(stale), t_ns)
         if k < len(res.inputs):
             st = DiagnosticArray()
             st.header = od.header

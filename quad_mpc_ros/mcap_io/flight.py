@@ -82,9 +82,11 @@ def read_flight(reader, namespace: str = "", episode: int = -1) -> dict:
                 stat.append((msg.log_time, _stamp(m.header), sc))
             if "target" in kv:
                 try:
-                    tgt.append((msg.log_time, _stamp(m.header), list(ast.literal_eval(kv["target"]))[:3]))
+                    target = list(ast.literal_eval(kv["target"]))[:3]
                 except (ValueError, SyntaxError):
-                    pass
+                    target = []
+                if len(target) == 3:  # a status without a target (stale, before odometry): []
+                    tgt.append((msg.log_time, _stamp(m.header), target))
         elif msg.topic == pert:
             data = np.asarray(m.data, dtype=float)
             if data.size >= 4 and t_odom:
