@@ -53,7 +53,9 @@ from ..mcap_io.writer import McapLogWriter
 from ..ros_env import ensure_ament_prefix_path
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-SPIN_SLICE_S = 0.1  # s: longest delay between a stop signal and finishing the file
+SPIN_SLICE_S = 0.1  # s: longest delay between a stop signal and starting to finish the file
+DRAIN_QUIET_S = 0.2  # s: after a stop, the queues count as drained once this long quiet
+DRAIN_MAX_S = 3.0  # s: longest drain after a stop (then the file is finished regardless)
 NODE_NAME = "mcap_recorder"
 DRAIN_LIMIT = 256  # messages taken per callback beyond the first
 
@@ -208,6 +210,21 @@ class RecorderNode(Node):
         self._sink.close(self.get_logger() if self.context.ok() else get_logger(f"{NODE_NAME}.exit"))
 
 
+def _drain(node: RecorderNode) -> None:
+    """After a stop signal: keep taking what is already queued (the nodes it records stop
+    first, but a fast lockstep loop can leave a backlog) until nothing new arrived for
+    DRAIN_QUIET_S, at most DRAIN_MAX_S, then the file is finished."""
+    deadline = time.monotonic() + DRAIN_MAX_S
+    last, quiet_since = node.message_count, time.monotonic()
+    while rclpy.ok() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.02)
+        now = time.monotonic()
+        if node.message_count != last:
+            last, quiet_since = node.message_count, now
+        elif now - quiet_since >= DRAIN_QUIET_S:
+            return
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT / SIGTERM, then finish the file. Returns the exit code.
 
@@ -228,6 +245,7 @@ def main(args: list[str] | None = None) -> int:
         node = RecorderNode()
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=SPIN_SLICE_S)
+        _drain(node)
     except ExternalShutdownException:
         pass
     except (ValueError, OSError, ParameterException) as exc:
