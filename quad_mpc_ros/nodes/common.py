@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import threading
 import time
 from dataclasses import fields
 from typing import Any, Callable, Sequence
@@ -38,6 +40,7 @@ from rclpy.logging import get_logger
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 
 from ..core import frames
 from ..core.params import Limits, QuadParams
@@ -117,8 +120,10 @@ def print_help_if_requested(args: Sequence[str] | None, usage: str, executable: 
 EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
 #: Executor names: "events" (default, rclpy.experimental EventsExecutor), "single".
 EXECUTORS = ("events", "single")
-#: spin_once timeout of the events loop (s): how often it looks at the context when idle.
-SPIN_PERIOD = 0.5
+#: spin_once timeout of the events loop (s): how often it looks for a stop when idle.
+SPIN_PERIOD = 0.1
+#: Signals that stop a node run by :func:`run_node` (exit code 0).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def executor_name(environ: dict | None = None) -> str:
@@ -140,20 +145,21 @@ def make_executor(name: str):
     return EventsExecutor()
 
 
-def spin(executor, kind: str, done=None) -> None:
-    """Spin until the context shuts down or the future ``done`` completes. The events
-    executor's own ``spin()`` delivers no callback with these wheels, and its
+def spin(executor, kind: str, done=None, stop: threading.Event | None = None) -> None:
+    """Spin until the context shuts down, the future ``done`` completes or ``stop`` is set.
+    The events executor's own ``spin()`` delivers no callback with these wheels, and its
     ``spin_until_future_complete`` is not woken by a future completed from another thread
-    (the tuner's worker): so it is a ``spin_once`` loop that looks at both every event or
-    :data:`SPIN_PERIOD`; after a signal, ``spin_once`` raises ExternalShutdownException (caught
-    by :func:`run_node`)."""
+    (the tuner's worker): so it is a ``spin_once`` loop that looks at all three every event
+    or :data:`SPIN_PERIOD` (run_node sets ``stop`` from SIGINT / SIGTERM: rclpy's own handler
+    would raise KeyboardInterrupt inside whatever callback runs, which this executor logs as
+    a fatal error)."""
     if kind == "single":
         if done is None:
             executor.spin()
         else:
             executor.spin_until_future_complete(done)
         return
-    while rclpy.ok() and (done is None or not done.done()):
+    while rclpy.ok() and (done is None or not done.done()) and not (stop and stop.is_set()):
         executor.spin_once(timeout_sec=SPIN_PERIOD)
 
 
@@ -169,7 +175,14 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
     except ValueError as exc:
         get_logger(name).fatal(f"invalid configuration: {exc}")
         return 1
-    rclpy.init(args=None if args is None else list(args))
+    stop = threading.Event()
+    previous = {}
+    if kind == "single":
+        rclpy.init(args=None if args is None else list(args))
+    else:  # signals set a flag checked between events: no KeyboardInterrupt inside a callback
+        rclpy.init(args=None if args is None else list(args),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in STOP_SIGNALS}
     node = None
     code = 0
     executor = make_executor(kind)
@@ -181,12 +194,9 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
             return 1
         executor.add_node(node)
         done = getattr(node, "done", None)
-        if done is not None:
-            spin(executor, kind, done)
-            if done.done():
-                code = int(done.result() or 0)
-        else:
-            spin(executor, kind)
+        spin(executor, kind, done, stop)
+        if done is not None and done.done():
+            code = int(done.result() or 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -207,6 +217,8 @@ def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None =
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 
@@ -332,6 +344,19 @@ def u_to_wrench(
     msg.wrench.torque.y = float(arm_length * u[2])
     msg.wrench.torque.z = float(u[3])
     return msg
+
+
+def publish_live(node, publisher, msg) -> bool:
+    """``publisher.publish(msg)``; False instead of an exception when the context has just
+    shut down (a signal arriving while a callback runs: the events executor would log the
+    failed publish with its traceback). Other failures are raised."""
+    try:
+        publisher.publish(msg)
+    except Exception:  # noqa: BLE001 - rclpy raises RCLError / RuntimeError variants here
+        if node.context.ok():
+            raise
+        return False
+    return True
 
 
 class WrenchWriter:

@@ -155,7 +155,8 @@ class MpcNode(LifecycleNode):
         else:
             _, _, v, w = common.odometry_arrays(msg)
             result = self.loop.step(x, v, w, ns)
-        self._cmd_pub.publish(self._wrench.fill(result.u, msg.header.stamp))  # reused message
+        if not common.publish_live(self, self._cmd_pub, self._wrench.fill(result.u, msg.header.stamp)):
+            return  # shutting down
         if result.kind == "repeated":
             return
         if result.kind == "invalid":

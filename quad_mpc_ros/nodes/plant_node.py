@@ -160,7 +160,7 @@ class PlantNode(LifecycleNode):
         if self._clock_pub is not None:
             self._clock_msg.clock = stamp
             self._clock_pub.publish(self._clock_msg)
-        self._odom_pub.publish(self._odom.fill(self._plant.floats, stamp))
+        common.publish_live(self, self._odom_pub, self._odom.fill(self._plant.floats, stamp))
 
     def _offer(self) -> None:
         """Lockstep: publish step k, or hold it for subscribers (logged once per step)."""
