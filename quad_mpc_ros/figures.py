@@ -35,9 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
+from .plotting import paper, pyplot, save
 from .core.atomic import atomic_write_text
 from .core.episode import EpisodeResult, run_episode
+from .core.errors import ConfigError, ValidationError
 from .core.mpc import MpcOptions
 from .core.scenarios import Scenario, ScenarioBatchEvaluator, load_suite, paper_scenario
 from .core.weights import PAPER_LEARNED, TRIAL_AND_ERROR, WeightSet
@@ -88,22 +89,23 @@ def strip_png_text(path: str | Path) -> Path:
     """Remove the text and time chunks of the PNG at ``path`` (in place); returns the path.
 
     Raises:
-        ValueError: the file is not a well-formed PNG (bad signature or chunk CRC).
+        ValidationError (a ValueError): the file is not a well-formed PNG (bad signature or
+            chunk CRC).
     """
     path = Path(path)
     data = path.read_bytes()
     if not data.startswith(_PNG_SIGNATURE):
-        raise ValueError(f"{path}: not a PNG file")
+        raise ValidationError(f"{path}: not a PNG file")
     out, pos = [_PNG_SIGNATURE], len(_PNG_SIGNATURE)
     while pos < len(data):
         if pos + 12 > len(data):
-            raise ValueError(f"{path}: truncated PNG chunk at byte {pos}")
+            raise ValidationError(f"{path}: truncated PNG chunk at byte {pos}")
         (length,) = struct.unpack(">I", data[pos:pos + 4])
         kind = data[pos + 4:pos + 8]
         chunk = data[pos:pos + 12 + length]
         (crc,) = struct.unpack(">I", chunk[-4:])
         if len(chunk) != 12 + length or zlib.crc32(chunk[4:-4]) != crc:
-            raise ValueError(f"{path}: corrupt PNG chunk {kind!r} at byte {pos}")
+            raise ValidationError(f"{path}: corrupt PNG chunk {kind!r} at byte {pos}")
         if kind not in _TEXT_CHUNKS:
             out.append(chunk)
         pos += 12 + length
@@ -136,7 +138,7 @@ def _example(name: str, steps: int) -> Scenario:
     for sc in load_suite("examples"):
         if sc.name == name:
             return dataclasses.replace(sc, steps=steps)
-    raise ValueError(f"scenario {name!r} not in the 'examples' suite")
+    raise ConfigError(f"scenario {name!r} not in the 'examples' suite")
 
 
 def _fly(ws: WeightSet, sc: Scenario, offset_free: bool) -> EpisodeResult:
@@ -150,12 +152,12 @@ def paper_figures(out: Path) -> dict[str, Any]:
     runs = {ws.name: run_episode(ws.q, ws.r) for ws in (TRIAL_AND_ERROR, PAPER_LEARNED)}
     res = runs[PAPER_LEARNED.name]
     t = res.time
-    plots.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / FIG3)
-    plots.plot_stage_cost(t[:-1], res.stage_costs, out / FIG4)
-    plots.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / FIG6)
+    paper.plot_positions(t, res.states[:, 0:3], res.targets[:, 0:3], out / FIG3)
+    paper.plot_stage_cost(t[:-1], res.stage_costs, out / FIG4)
+    paper.plot_perturbations(t[:-1], res.perturbations[:, 0, :], out / FIG6)
     labels = {TRIAL_AND_ERROR.name: "trial-and-error (eq. 21)",
               PAPER_LEARNED.name: "paper-learned (eq. 20)"}
-    plots.plot_accumulated_error(
+    paper.plot_accumulated_error(
         {labels[n]: (r.time[1:], r.tracking_error) for n, r in runs.items()}, out / FIG5)
     return {"scenario": "paper", "steps": res.steps,
             "weights": {n: _episode_numbers(r) for n, r in runs.items()}}
@@ -164,7 +166,7 @@ def paper_figures(out: Path) -> dict[str, Any]:
 def fala_figure(out: Path, max_iterations: int, seed: int = 0) -> dict[str, Any]:
     """Fig. 2 from a FALA run on the paper scenario (run in a temporary directory)."""
     from .core.tuning import run_tuning
-    from .plots_tuning import plot_fig2
+    from .plotting.tuning import plot_fig2
 
     with tempfile.TemporaryDirectory(prefix="quad-mpc-figures-") as tmp:
         summary = run_tuning(tmp, seed=seed, max_iterations=max_iterations)
@@ -181,9 +183,12 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     sc = _example("paper-windy", steps)
     runs = {mode: _fly(PAPER_LEARNED, sc, of) for mode, of in MODES.items()}
     wind = sc.wind.function(sc.seed)
+    d_hat = runs["offset-free"].disturbances
+    if wind is None or d_hat is None:  # paper-windy has wind; run_episode records d̂
+        raise ConfigError("the paper-windy example must have wind and record the disturbances")
     t = runs["offset-free"].time
     true_force = np.array([wind(k * 0.1) for k in range(len(t) - 1)])
-    plt = plots._pyplot()
+    plt = pyplot()
     fig, (ax_e, ax_d) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for mode, res in runs.items():
         ax_e.plot(res.time[1:], res.tracking_error, label=mode)
@@ -191,7 +196,6 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     ax_e.set_ylabel("position error e (m)")
     ax_e.set_title("paper-learned weights in wind (paper-windy: 0.8, -0.5 N + gusts)")
     ax_e.legend(fontsize=8)
-    d_hat = runs["offset-free"].disturbances
     for i, axis in enumerate("xyz"):
         (line,) = ax_d.plot(t[:-1], true_force[:, i], lw=0.8, label=f"true F_{axis}")
         ax_d.plot(t[:-1], d_hat[:, i], "--", color=line.get_color(), label=f"d̂_{axis}")
@@ -200,7 +204,7 @@ def wind_figure(out: Path, steps: int) -> dict[str, Any]:
     ax_d.legend(ncol=3, fontsize=8)
     for ax in (ax_e, ax_d):
         ax.grid(True, alpha=0.3)
-    plots._save(fig, out / WIND)
+    save(fig, out / WIND)
     last = slice(-50, None)  # the last 5 s
     return {"scenario": "paper-windy", "weights": PAPER_LEARNED.name, "steps": steps,
             "modes": {mode: {**_episode_numbers(res),
@@ -215,7 +219,7 @@ def circle_figure(out: Path, steps: int) -> dict[str, Any]:
     """xy path against the reference on the ``circle`` example, both modes."""
     sc = _example("circle", steps)
     runs = {mode: _fly(PAPER_LEARNED, sc, of) for mode, of in MODES.items()}
-    plt = plots._pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5))
     ref = runs["offset-free"].targets
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
@@ -227,7 +231,7 @@ def circle_figure(out: Path, steps: int) -> dict[str, Any]:
     ax.set_title(f"circle r = {sc.target.radius} m, period {sc.target.period} s")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    plots._save(fig, out / CIRCLE)
+    save(fig, out / CIRCLE)
     tail = slice(-100, None)  # the last 10 s
     return {"scenario": "circle", "weights": PAPER_LEARNED.name, "steps": steps,
             "radius_m": sc.target.radius, "period_s": sc.target.period,
@@ -267,7 +271,7 @@ def tuners_figure(out: Path, settings: FigureSettings) -> dict[str, Any]:
     results = [run_tuner(n, evaluator, settings.tuner_budget, s)
                for n in names for s in range(settings.tuner_seeds)]
     plot_traces(results, out / TUNERS)
-    rows = {}
+    rows: dict[str, dict[str, Any]] = {}
     for row in summarise(results):
         rows[row["tuner"]] = {k: {"mean": _round(v["mean"], 6), "sd": _round(v["sd"], 6)}
                               for k, v in row.items() if k.startswith("best_at_")}

@@ -16,8 +16,11 @@ Rules:
   subscribers (MPC, tuner, recorder: every one started here), so none misses step 0;
 - ``vehicles`` = V > 1: V plant + MPC pairs, in namespaces ``<ns>/uav1`` .. ``<ns>/uavV``,
   each with its own clock; the tuner (in ``<ns>``, on wall time) flies one weight set per
-  vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --workers V``);
-- ``tune``: the plant pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
+  vehicle at once (its ``vehicles`` parameter; batch V, as ``quad-mpc tune --batch V``);
+- ``tune``: the plant starts with ``autostart`` false, so its first episode is the one the
+  tuner's first ``reset`` starts (an autostarted plant flies an episode with the MPC's start-up
+  weights first, and its odometry, stamped 0..Nt like the tuner's own, can be taken for the
+  first evaluated episode); it pauses after ``max_steps`` = the tuner's ``episode_steps``; the tuner
   exits when finished (``shutdown_on_finish``), writes into ``tune_out`` (default: the
   per-namespace folder of :func:`default_tune_out`) and, with ``resume``, continues the run
   there.
@@ -31,7 +34,9 @@ from pathlib import Path
 from typing import Any
 
 from . import names
-from .core.errors import ConfigError
+from .core.episode import PAPER_STEPS
+from .core.errors import ConfigError, ValidationError
+from .core.validation import positive_int
 from .suite import NODE_NAMES, node_argv
 
 DEFAULT_TUNE_OUT = "runs/tune_ros"
@@ -151,9 +156,11 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
     Raises ConfigError for inconsistent options and FileNotFoundError for a missing file."""
     ns = opts.namespace.strip("/")
     remaps = _remaps(ns)
-    if isinstance(opts.vehicles, bool) or int(opts.vehicles) != opts.vehicles or opts.vehicles < 1:
-        raise ConfigError(f"--vehicles must be a positive integer, got {opts.vehicles!r}")
-    fleet = vehicle_namespaces(ns, int(opts.vehicles))
+    try:
+        vehicles = positive_int(opts.vehicles, "--vehicles")
+    except ValidationError:
+        raise ConfigError(f"--vehicles must be a positive integer, got {opts.vehicles!r}") from None
+    fleet = vehicle_namespaces(ns, vehicles)
     if opts.resume and not opts.tune:
         raise ConfigError("--resume continues a tuning run: it needs --tune")
     plant_files = config_files("plant", opts.plant_params)
@@ -185,8 +192,9 @@ def plan_suite(opts: BringupOptions) -> list[NodeLaunch]:
             tuner_over["out_dir"] = str(opts.tune_out)
         if opts.resume:
             tuner_over["resume"] = True
-        steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", 150)
+        steps = parameter_from_files(tuner_files, names.TUNER_NODE, "episode_steps", PAPER_STEPS)
         plant_over["max_steps"] = int(steps)
+        plant_over["autostart"] = False  # every episode flown is one the tuner reset (module doc)
         tuner = NodeLaunch("tuner", ns, tuple(tuner_files), tuner_over, remaps)
     if mode == "lockstep":
         # the first steps wait for every odom subscriber started here: MPC, tuner, recorder

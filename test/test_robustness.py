@@ -159,3 +159,15 @@ def test_robustness_command_scenarios_file_and_mode(tmp_path, flag):
     assert doc["summary"][0]["success_rate"] == (1.0 if flag == "--offset-free" else 0.0)
     assert cli_main(["robustness", "--weights", "paper-learned", "--scenarios", "nope",
                      "--scenarios-file", str(path), "--out", str(out)]) == 1
+
+
+@pytest.mark.parametrize("offset_free", [False, True])
+def test_evaluate_weights_is_the_same_on_a_process_pool(offset_free):
+    from quad_mpc_ros.core.executors import open_executor
+    from quad_mpc_ros.core.mpc import MpcOptions
+
+    scs, options = load_suite("smoke"), MpcOptions(offset_free=offset_free)
+    ref = evaluate_weights(PAPER_LEARNED, scs, options=options)  # serial: one reused MPC
+    with open_executor("process:2") as ex:  # fresh MPC per task, in other processes
+        assert evaluate_weights(PAPER_LEARNED, scs, options=options, executor=ex) == ref
+    assert len({r.cost for r in ref}) == len(ref)  # distinct scenarios: the check can fail

@@ -15,19 +15,22 @@ A service that does not answer within ``service_timeout`` s, an episode not comp
 ``episode_timeout`` wall s, or a missed step fails the attempt; after ``max_attempts`` the run
 fails (exit 1 with ``shutdown_on_finish``; the checkpoint of the finished iterations stays
 valid, ``resume: true`` continues it). The tuner needs a lockstep plant; give the plant
-``max_steps`` = ``episode_steps`` so it pauses between episodes (``quad-mpc bringup --tune``).
+``max_steps`` = ``episode_steps`` so it pauses between episodes, and ``autostart`` false so it
+flies nothing before the first ``reset`` (``quad-mpc bringup --tune`` sets both): the odometry of
+an episode the plant flew on its own is stamped 0..Nt like the tuner's and can be counted as it.
 
 Topics and services (relative): subscribes ``odom``; publishes ``fala/episode`` and
 ``fala/probabilities`` (transient-local; layouts in :mod:`.fala_messages`); offers ``fala/start``
-(start, or continue after a stop) and ``fala/stop`` (end after the current episode: the files
-are completed, the learned set flown once for ``summary.json``, the weights applied).
+(start, or continue after a stop) and ``fala/stop`` (end after the current batch of episodes,
+through ``run_tuning``'s ``should_stop``: the files are completed, the learned set flown once for
+``summary.json`` (``"stopped": true``), the weights applied).
 
 At the end the weights chosen by ``apply_weights`` (best | learned | none) are set on the MPC;
 with ``shutdown_on_finish`` the node then exits. SIGINT / SIGTERM abandon the current episode
 and exit 0 with an INFO line; the checkpoint stays consistent. ``out_dir`` empty (the default):
 ``runs/tune_ros`` in the root namespace, ``runs/tune_ros/<ns>`` in a namespace. ``vehicles``
 (namespaces relative to the tuner's, e.g. ``[uav1, uav2]``) fly ``batch`` (default: one per
-vehicle) weight sets at once, as ``quad-mpc tune --workers K`` evaluates a batch of K: same
+vehicle) weight sets at once, as ``quad-mpc tune --batch K`` evaluates a batch of K: same
 results. The parameters and their defaults are documented in ``config/tuner.yaml``.
 """
 from __future__ import annotations
@@ -46,9 +49,10 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from .. import names
-from ..core.fala import FalaConfig
+from ..core.episode import PAPER_STEPS
+from ..core.fala import REINFORCEMENTS, FalaConfig
 from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, load_checkpoint, run_tuning
-from ..core.weights import choose_final_weights
+from ..core.weights import APPLY_CHOICES, choose_final_weights
 from ..suite_plan import default_tune_out
 from . import common, fala_messages, service_call
 from .cli_help import exit_on_help, usage_from_doc
@@ -57,7 +61,6 @@ from .ros_episode import EvaluationFailed, RosEpisodeEvaluator, TuningStopped, V
 
 NODE_NAME = names.TUNER_NODE
 EPISODE_FIELDS = fala_messages.EPISODE_FIELDS
-APPLY_CHOICES = ("best", "learned", "none")
 
 
 class TunerNode(Node):
@@ -65,41 +68,9 @@ class TunerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        d, c = common.declare, common
-        self.out_dir = str(d(self, "out_dir", "", "output directory ('': per namespace)")) \
-            or default_tune_out(self.get_namespace())
-        self.seed = c.as_int(d(self, "seed", 0, "random seed"), "seed", 0)
-        self.max_iterations = c.as_int(d(self, "max_iterations", DEFAULT_MAX_ITERATIONS, "limit"),
-                                       "max_iterations", 0)
-        self.episode_steps = c.as_int(d(self, "episode_steps", 150, "Nt"), "episode_steps", 1)
-        self.target = c.as_float_list(d(self, "target", [0.0, 0.0, 0.0], "target (m)"), "target", (3,))
-        self.autostart = bool(d(self, "autostart", True, "start tuning at once"))
-        self.resume = bool(d(self, "resume", False, "continue the run in out_dir"))
-        self.overwrite = bool(d(self, "overwrite", False, "start afresh over a run in out_dir"))
-        self.plots = bool(d(self, "plots", True, "write the figures of quad-mpc tune"))
-        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout", positive=True)
-        self.episode_timeout = c.as_float(d(self, "episode_timeout", 60.0, "wall s"), "episode_timeout",
-                                          positive=True)
-        self.max_attempts = c.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
-        try:
-            self.config = FalaConfig(
-                learning_rate=c.as_float(d(self, "learning_rate", 0.01, "lambda"), "learning_rate"),
-                reward_bound=c.as_float(d(self, "reward_bound", 20.0, "Rb"), "reward_bound"),
-                convergence_threshold=c.as_float(d(self, "convergence_threshold", 0.95, "p"),
-                                                 "convergence_threshold"),
-                reinforcement=c.as_choice(d(self, "reinforcement", "paper", "eq. 15 variant"),
-                                          "reinforcement", ("paper", "spec")),
-            )
-        except ValueError as exc:
-            raise c.ConfigError(str(exc)) from None
-        mpc_node = str(d(self, "mpc_node", names.MPC_NODE, "name of the MPC node"))
-        self.apply_weights = c.as_choice(d(self, "apply_weights", "best", "weights set at the end"),
-                                         "apply_weights", APPLY_CHOICES)
-        self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
-        self.vehicles = [str(v) for v in self.declare_parameter(
-            "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
-        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"), "batch", 0) \
-            or max(1, len(self.vehicles))
+        self._declare_run_parameters()
+        self.config = self._declare_fala_config()
+        mpc_node = self._declare_fleet_parameters()
 
         self.done: Future | None = Future() if self.shutdown_on_finish else None
         self.state = "idle"  # idle | running | stopping | finished | stopped | failed
@@ -111,20 +82,74 @@ class TunerNode(Node):
         self._names = automaton_names(self.config)
         self._evaluate = VehicleFleet([RosEpisodeEvaluator(
             self, mpc_node, self.episode_steps, self.target, self.service_timeout, self.episode_timeout,
-            self.max_attempts, self._stopping, vehicle) for vehicle in (self.vehicles or [""])])
+            self.max_attempts, self._closing_down, vehicle) for vehicle in (self.vehicles or [""])])
         self._pool = ThreadPoolExecutor(self.batch, "episode") if self.batch > 1 else None
         self._episode_pub = self.create_publisher(Float64MultiArray, names.FALA_EPISODE, MONITOR_QOS)
         self._prob_pub = self.create_publisher(Float64MultiArray, names.FALA_PROBABILITIES, LATCHED_QOS)
         self.create_service(Trigger, names.FALA_START, self._on_start)
         self.create_service(Trigger, names.FALA_STOP, self._on_stop)
+        self._log_configuration()
+        if self.autostart:
+            self._start()
+
+    # -- parameters (declared in this order) ----------------------------------------------
+    def _declare_run_parameters(self) -> None:
+        """out_dir ... max_attempts: the run and each episode. Raises common.ConfigError."""
+        d, c = common.declare, common
+        self.out_dir = str(d(self, "out_dir", "", "output directory ('': per namespace)")) \
+            or default_tune_out(self.get_namespace())
+        self.seed = c.as_int(d(self, "seed", 0, "random seed"), "seed", 0)
+        self.max_iterations = c.as_int(d(self, "max_iterations", DEFAULT_MAX_ITERATIONS, "limit"),
+                                       "max_iterations", 0)
+        self.episode_steps = c.as_int(d(self, "episode_steps", PAPER_STEPS, "Nt"), "episode_steps", 1)
+        self.target = c.as_float_list(d(self, "target", [0.0, 0.0, 0.0], "target (m)"), "target", (3,))
+        self.autostart = bool(d(self, "autostart", True, "start tuning at once"))
+        self.resume = bool(d(self, "resume", False, "continue the run in out_dir"))
+        self.overwrite = bool(d(self, "overwrite", False, "start afresh over a run in out_dir"))
+        self.plots = bool(d(self, "plots", True, "write the figures of quad-mpc tune"))
+        self.service_timeout = c.as_float(d(self, "service_timeout", 5.0, "s"), "service_timeout",
+                                          positive=True)
+        self.episode_timeout = c.as_float(d(self, "episode_timeout", 60.0, "wall s"), "episode_timeout",
+                                          positive=True)
+        self.max_attempts = c.as_int(d(self, "max_attempts", 3, "attempts per episode"), "max_attempts", 1)
+
+    def _declare_fala_config(self) -> FalaConfig:
+        """learning_rate ... reinforcement as a FalaConfig. Raises common.ConfigError."""
+        d, c = common.declare, common
+        try:
+            return FalaConfig(
+                learning_rate=c.as_float(d(self, "learning_rate", 0.01, "lambda"), "learning_rate"),
+                reward_bound=c.as_float(d(self, "reward_bound", 20.0, "Rb"), "reward_bound"),
+                convergence_threshold=c.as_float(d(self, "convergence_threshold", 0.95, "p"),
+                                                 "convergence_threshold"),
+                reinforcement=c.as_choice(d(self, "reinforcement", "paper", "eq. 15 variant"),
+                                          "reinforcement", REINFORCEMENTS),
+            )
+        except ValueError as exc:
+            raise c.ConfigError(str(exc)) from None
+
+    def _declare_fleet_parameters(self) -> str:
+        """mpc_node ... batch: the vehicles flown and the end; returns the MPC node's name.
+        Raises common.ConfigError."""
+        d, c = common.declare, common
+        mpc_node = str(d(self, "mpc_node", names.MPC_NODE, "name of the MPC node"))
+        self.apply_weights = c.as_choice(d(self, "apply_weights", "best", "weights set at the end"),
+                                         "apply_weights", APPLY_CHOICES)
+        self.shutdown_on_finish = bool(d(self, "shutdown_on_finish", False, "exit when finished"))
+        self.vehicles = [str(v) for v in self.declare_parameter(
+            "vehicles", Parameter.Type.STRING_ARRAY, ParameterDescriptor(read_only=True)).value or []]
+        self.batch = c.as_int(d(self, "batch", 0, "weight sets per update (0: one per vehicle)"),
+                              "batch", 0) or max(1, len(self.vehicles))
+        return mpc_node
+
+    def _log_configuration(self) -> None:
         sn, fleet = service_call.service_name, self._evaluate.evaluators
         self.get_logger().info(
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} iterations "
             f"of {self.episode_steps} steps, batch {self.batch}, MPC "
             f"{', '.join(sn(self, e.param_client) for e in fleet)}, plant "
-            f"{', '.join(sn(self, e.reset_client) for e in fleet)}" + ("" if self.autostart else "; waiting for fala/start"))
-        if self.autostart:
-            self._start()
+            f"{', '.join(sn(self, e.reset_client) for e in fleet)}"
+            + ("" if self.autostart else "; waiting for fala/start"))
 
     # -- services ---------------------------------------------------------------
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -159,20 +184,16 @@ class TunerNode(Node):
             self.out_dir, self._evaluate, seed=self.seed, max_iterations=max_iterations,
             config=self.config, resume=resume, overwrite=self.overwrite and not resume,
             metadata={"evaluator": "ros", "steps": self.episode_steps, "target": self.target.tolist()},
-            on_iteration=self._on_iteration, workers=self.batch, executor=self._pool)
+            on_iteration=self._on_iteration, should_stop=self._stop_requested.is_set,
+            batch=self.batch, executor=self._pool)
 
     def _worker(self, resume: bool) -> None:
         code, log = 0, lambda: common.exit_logger(self, NODE_NAME)
         try:
-            try:
-                self.summary = self._run(resume, self.max_iterations)
-            except TuningStopped:
-                if self._closing.is_set() or not self.context.ok():
-                    raise
-                done = int(load_checkpoint(self.out_dir)["iteration"])
-                self.get_logger().info(f"stopped after {done} iterations; completing the files")
-                self._stop_requested.clear()
-                self.summary = self._run(True, done)
+            self.summary = self._run(resume, self.max_iterations)
+            if self.summary.get("stopped"):  # fala/stop: run_tuning ended between batches
+                self.get_logger().info(f"stopped after {self.summary['iterations']} iterations; "
+                                       "files completed")
             self._finish()
             self.state = "finished"
         except Exception as exc:  # noqa: BLE001 - every end is logged, none is silent
@@ -192,8 +213,9 @@ class TunerNode(Node):
         if self.done is not None and not self._closing.is_set():
             self.done.set_result(code)
 
-    def _stopping(self) -> bool:
-        return self._stop_requested.is_set() or self._closing.is_set() or not self.context.ok()
+    def _closing_down(self) -> bool:
+        """Abandon the episode in flight: node shutdown (fala/stop waits for the batch)."""
+        return self._closing.is_set() or not self.context.ok()
 
     # -- publishing and the end --------------------------------------------------------------
     def _on_iteration(self, info: IterationInfo) -> None:
@@ -207,14 +229,14 @@ class TunerNode(Node):
         """Log the summary, write the figures, apply the final weights."""
         s, times = self.summary or {}, self._evaluate.wall_times
         per = sum(times) / len(times) if times else float("nan")
+        per_vehicle = zip(self.vehicles, self._evaluate.evaluators, strict=False)
         self.get_logger().info(
             f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, best "
             f"cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, {per:.3f} s per episode "
             f"through ROS; files in {self.out_dir}" + ("; episodes per vehicle: " + ", ".join(
-                f"{v} {len(e.wall_times)}" for v, e in zip(self.vehicles, self._evaluate.evaluators))
-                if self.vehicles else ""))
+                f"{v} {len(e.wall_times)}" for v, e in per_vehicle) if self.vehicles else ""))
         if self.plots:
-            from ..plots_tuning import plot_cost, plot_fig2
+            from ..plotting.tuning import plot_cost, plot_fig2
 
             plot_fig2(self.out_dir)
             plot_cost(self.out_dir)
@@ -225,7 +247,8 @@ class TunerNode(Node):
             except EvaluationFailed as exc:
                 self.get_logger().error(f"could not apply the final weights to the MPC: {exc}")
                 return
-            self.get_logger().info(f"applied {self.apply_weights} weights q={w[0].tolist()}, r={w[1].tolist()}")
+            self.get_logger().info(
+                f"applied {self.apply_weights} weights q={w[0].tolist()}, r={w[1].tolist()}")
 
     def final_weights(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The weights ``apply_weights`` selects from the summary (None for ``none``)."""
