@@ -14,6 +14,7 @@ plugs in; :func:`make_backend` builds the ones named in :data:`BACKENDS`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol, get_args, runtime_checkable
 
@@ -152,6 +153,9 @@ class OsqpBackend:
         )
 
 
+_DAQP_STATUS = {1: "solved", 2: "solved (soft)", -1: "primal infeasible"}
+
+
 class DaqpBackend:
     """DAQP workspace set up once (factorisation of H reused); warm-started by its active set.
 
@@ -176,8 +180,15 @@ class DaqpBackend:
             settings_["time_limit"] = float(settings.time_limit)
         self._model.settings = settings_
 
+    #: DAQP warm-starts from its own last active set: callers need not build ``x0``.
+    warm_starts = False
+
     @staticmethod
     def _finite(b: FloatArray, sign: float) -> FloatArray:
+        """b with +-inf replaced by DAQP's +-1e30; b itself when every entry is finite (a
+        finite sum means no inf or NaN: one reduction instead of isfinite and where)."""
+        if math.isfinite(b.sum()):
+            return b
         return np.where(np.isfinite(b), b, sign * 1e30)
 
     def solve(
@@ -187,16 +198,20 @@ class DaqpBackend:
         active set, so ``x0`` is not needed. Raises nothing for a failed solve (see
         :class:`QpResult`)."""
         lo, hi = self._finite(lo, -1.0), self._finite(hi, 1.0)
-        self._model.update(f=np.asarray(q, dtype=float), bupper=hi, blower=lo)
+        return self.solve_finite(np.asarray(q, dtype=float), lo, hi)
+
+    def solve_finite(self, q: FloatArray, lo: FloatArray, hi: FloatArray) -> QpResult:
+        """:meth:`solve` for float arrays q (n,), lo, hi (m,) whose bounds are all finite (the
+        caller guarantees it, e.g. the MPC's hard QP): no inf mapping, same answer."""
+        self._model.update(f=q, bupper=hi, blower=lo)
         x, _fval, flag, info = self._model.solve()
-        ok = flag in (1, 2) and x is not None and bool(np.all(np.isfinite(x)))
+        ok = flag in (1, 2) and x is not None and (
+            math.isfinite(x.sum()) or bool(np.isfinite(x).all()))  # finite sum: no inf/NaN
         return QpResult(
             x=np.array(x, dtype=float) if ok else None,
             ok=ok,
             infeasible=flag == -1,
-            status={1: "solved", 2: "solved (soft)", -1: "primal infeasible"}.get(
-                flag, f"daqp exitflag {flag}"
-            ),
+            status=_DAQP_STATUS.get(flag) or f"daqp exitflag {flag}",
             iterations=int(info.get("iterations", 0)),
         )
 

@@ -107,7 +107,8 @@ class _FlightRows:
         if "target" in kv:
             with contextlib.suppress(ValueError, SyntaxError):
                 target = list(ast.literal_eval(kv["target"]))[:3]
-                self.targets.append((log_time, _stamp(m.header), target))
+                if len(target) == 3:  # a status without a target (stale, before odometry): []
+                    self.targets.append((log_time, _stamp(m.header), target))
 
     def add_perturbation(self, log_time: int, m) -> None:
         """One mpc/perturbation (N, 4): g_0, stamped with the latest odometry (no header)."""
