@@ -77,3 +77,25 @@ def test_odometry_writer_keeps_non_finite_state_visible():
     a, b = np.array(_fields(got)), np.array(_fields(want))
     assert np.array_equal(np.isnan(a), np.isnan(b)) and np.isnan(a[3:7]).all()
     assert np.array_equal(a[~np.isnan(a)], b[~np.isnan(b)])
+
+
+def test_keep_last_qos_carries_the_planned_policy_integers():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    qos = common.keep_last_qos(7, 2, 1)  # best_effort, transient_local (rmw enum integers)
+    assert qos.history == HistoryPolicy.KEEP_LAST and qos.depth == 7
+    assert qos.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
+def test_declare_defaults_declares_every_parameter_with_overrides(ros):
+    from rclpy.parameter import Parameter
+
+    from quad_mpc_ros.mcap_io.recorder_settings import PARAMETER_DEFAULTS
+
+    node = ros.node("declare_defaults_test", parameter_overrides=[
+        Parameter("chunk_interval", value=2), Parameter("exclude", value=["/a"])])
+    values = common.declare_defaults(node, PARAMETER_DEFAULTS)
+    assert set(values) == set(PARAMETER_DEFAULTS)
+    assert values["chunk_interval"] == 2  # an integer override of a float default is taken
+    assert values["exclude"] == ["/a"] and values["topics"] == []  # unset string array: []

@@ -84,3 +84,36 @@ def test_close_reports_an_error_instead_of_raising(tmp_path):
     sink, log = RecordingSink(Broken(), tmp_path / "y.mcap"), ListLogger()
     sink.close(log)
     assert log.lines == [("error", f"cannot finish {tmp_path / 'y.mcap'}: [Errno 5] I/O error")]
+
+
+class _FakeQueue:
+    """A subscription backlog: each spin takes one message until it is empty."""
+
+    def __init__(self, backlog: int) -> None:
+        self.backlog, self.written, self.spins = backlog, 0, 0
+
+    def spin_once(self) -> None:
+        self.spins += 1
+        if self.backlog:
+            self.backlog -= 1
+            self.written += 1
+
+
+def test_drain_takes_the_whole_backlog_then_stops_once_quiet():
+    from quad_mpc_ros.mcap_io.recording import drain_until_quiet
+
+    q = _FakeQueue(backlog=25)
+    drain_until_quiet(q.spin_once, lambda: q.written, lambda: True, quiet_s=0.05, max_s=10.0)
+    assert q.written == 25 and q.backlog == 0
+    assert q.spins > 25  # kept spinning while quiet, then returned (long before max_s)
+
+
+def test_drain_ends_when_the_context_goes_down_or_at_the_deadline():
+    from quad_mpc_ros.mcap_io.recording import drain_until_quiet
+
+    q = _FakeQueue(backlog=1000)
+    drain_until_quiet(q.spin_once, lambda: q.written, lambda: q.spins < 3, quiet_s=1.0, max_s=10.0)
+    assert q.spins == 3
+    endless = _FakeQueue(backlog=10**9)  # never quiet: only the deadline ends it
+    drain_until_quiet(endless.spin_once, lambda: endless.written, lambda: True, quiet_s=1.0, max_s=0.05)
+    assert 0 < endless.written < 10**9

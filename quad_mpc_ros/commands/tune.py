@@ -291,10 +291,9 @@ def run(args: argparse.Namespace) -> int:
             cache=not args.no_cache, metadata=metadata, on_iteration=progress,
         )
     if not args.no_plots:
-        from ..plotting.tuning import plot_cost, plot_fig2
+        from ..plotting.tuning import plot_run_figures
 
-        plot_fig2(args.out)
-        plot_cost(args.out)
+        plot_run_figures(args.out)
     print(json.dumps(
         {k: summary[k] for k in ("iterations", "converged", "best_cost", "learned_cost",
                                  "learned_q", "learned_r", "wall_time_s", "seed")}

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 
@@ -92,11 +92,11 @@ class EpisodeResult:
     time: (T+1,) s; states: (T+1, 12) plant states (true, not measured); targets: (T+1, 4)
     position (m) + yaw (rad) targets; inputs: (T, 4) applied U; perturbations: (T, N, 4) g plans;
     stage_costs, plan_costs: (T,) MPC stage cost and plan cost J (these three are gathered
-    from the step's solutions, ``plans``, when first read: a tuning run reads only ``cost``); tracking_error: (T,) e(t) for
-    t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP iterations; methods: (T,) solver path
-    per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps;
-    disturbances: (T, 3) world-frame force (N) each plan was made with (d̂ in offset-free mode,
-    zeros in paper mode).
+    from the step's solutions, ``plans``, when first read: a tuning run reads only ``cost``);
+    tracking_error: (T,) e(t) for t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP
+    iterations; methods: (T,) solver path per step; cost: eq. 14 (or the divergence penalty);
+    diverged: bool; steps: requested steps; disturbances: (T, 3) world-frame force (N) each
+    plan was made with (d̂ in offset-free mode, zeros in paper mode).
     """
 
     time: np.ndarray
@@ -201,25 +201,60 @@ def run_episode(
     """
     if int(steps) != steps or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
-    steps = int(steps)
+    mpc = _episode_mpc(q, r, params, options, mpc)
+    x = _initial_state(x0)
+    target_fn = _as_target_fn(target)
+    reference = _horizon_reference(target, reference, preview)
+    # the plant keeps its state as 12 floats between steps
+    sim = Plant(params if plant_params is None else plant_params, mpc.dt, substeps, x)
+    return _fly(mpc, sim, x, target_fn, int(steps), bounds, disturbance, measure, reference)
+
+
+def _episode_mpc(q: np.ndarray, r: np.ndarray, params: QuadParams, options: MpcOptions,
+                 mpc: MPC | None) -> MPC:
+    """The episode's MPC: a new one on ``params``, or ``mpc`` with weights (q, r) and reset
+    (a new episode: warm start and disturbance estimate forgotten)."""
     if mpc is None:
-        mpc = MPC(params, q, r, options=options)
-    else:
-        mpc.set_weights(q, r)
-        mpc.reset()  # new episode: warm start and disturbance estimate forgotten
-    plant = params if plant_params is None else plant_params
-    dt = mpc.dt
+        return MPC(params, q, r, options=options)
+    mpc.set_weights(q, r)
+    mpc.reset()
+    return mpc
+
+
+def _initial_state(x0: np.ndarray | None) -> np.ndarray:
+    """(12,) copy of ``x0`` (default: hover at the paper start); ValueError unless finite (12,)."""
     x = hover_state(PAPER_START) if x0 is None else np.array(x0, dtype=float)
     if x.shape != (12,) or not np.all(np.isfinite(x)):
         raise ValueError(f"x0 must be a finite (12,) state, got {x0!r}")
-    target_fn = _as_target_fn(target)
+    return x
+
+
+def _horizon_reference(target, reference: Callable[[float, float, int], Reference] | None,
+                       preview: bool) -> Callable[[float, float, int], Reference] | None:
+    """The horizon reference the MPC gets (see :func:`run_episode`): none without ``preview``;
+    ``reference`` if given; else, for a moving (callable) target, the target sampled at the
+    N + 1 steps; None (the current target held) for a fixed one."""
     if not preview:
-        reference = None
-    if reference is None and preview and callable(target):
-        def reference(start: float, step: float, horizon: int) -> Reference:
+        return None
+    if reference is None and callable(target):
+        def sampled(start: float, step: float, horizon: int) -> Reference:
             return sample_function(target, start, step, horizon)
 
-    n = mpc.horizon
+        return sampled
+    return reference
+
+
+def _fly(mpc: MPC, sim: Plant, x: np.ndarray, target_fn: Callable[[float], np.ndarray], steps: int,
+         bounds: DivergenceBounds, disturbance: Callable[[float], np.ndarray] | None,
+         measure: Callable[[np.ndarray], np.ndarray] | None,
+         reference: Callable[[float, float, int], Reference] | None) -> EpisodeResult:
+    """The closed loop of :func:`run_episode` from state ``x`` (12,) (the plant's state) for at
+    most ``steps`` steps of ``mpc.dt`` s, ending early on divergence (``bounds``).
+
+    The hot loop: everything it touches is a local; a trusted step (no ``measure``, no
+    ``reference``) calls the MPC's step directly, skipping the input checks of ``solve``.
+    """
+    dt, n = mpc.dt, mpc.horizon
     states = np.empty((steps + 1, 12))
     targets = np.empty((steps + 1, 4))
     inputs = np.empty((steps, 4))
@@ -231,7 +266,6 @@ def run_episode(
     plans: list[MpcSolution] = []
     states[0] = x
     targets[0] = target_fn(0.0)
-    sim = Plant(plant, dt, substeps, x)  # state kept as 12 floats between steps
     offset = mpc.estimator is not None
     diverged = False
     done = 0

@@ -162,6 +162,14 @@ def load_checkpoint(out_dir: str | os.PathLike) -> dict[str, Any] | None:
     return ckpt
 
 
+def checkpoint_iterations(out_dir: str | os.PathLike) -> int:
+    """Iterations the checkpoint in ``out_dir`` holds; 0 if there is none or it is unreadable."""
+    try:
+        return int((load_checkpoint(out_dir) or {}).get("iteration", 0))
+    except (ValueError, OSError):
+        return 0
+
+
 def _truncate_rows(path: Path, n_rows: int) -> None:
     """Keep the header and the first ``n_rows`` complete rows of a CSV file, drop the rest;
     CheckpointError if it has fewer rows than the checkpoint needs."""

@@ -19,6 +19,30 @@ from typing import Any, Protocol
 from .writer import McapLogWriter
 
 
+DRAIN_QUIET_S = 0.2  # s: after a stop, the queues count as drained once this long quiet
+DRAIN_MAX_S = 3.0  # s: longest drain after a stop (then the file is finished regardless)
+
+
+def drain_until_quiet(spin_once: Callable[[], Any], message_count: Callable[[], int],
+                      keep_going: Callable[[], bool], quiet_s: float = DRAIN_QUIET_S,
+                      max_s: float = DRAIN_MAX_S) -> None:
+    """After a stop signal: keep taking what is already queued (the nodes recorded stop first,
+    but a fast lockstep loop can leave a backlog) until nothing new arrived for ``quiet_s``
+    s, at most ``max_s`` s (or until ``keep_going()`` turns false); then the file is finished.
+
+    ``spin_once`` runs one short executor pass, ``message_count`` gives the messages written.
+    """
+    deadline = time.monotonic() + max_s
+    last, quiet_since = message_count(), time.monotonic()
+    while keep_going() and time.monotonic() < deadline:
+        spin_once()
+        now = time.monotonic()
+        if message_count() != last:
+            last, quiet_since = message_count(), now
+        elif now - quiet_since >= quiet_s:
+            return
+
+
 class Logger(Protocol):
     """The two logger methods the sink uses."""
 

@@ -455,6 +455,27 @@ def declare(node, name: str, default: Any, description: str = "", read_only: boo
     return node.declare_parameter(name, default, desc).value
 
 
+def declare_defaults(node, defaults: dict[str, Any]) -> dict[str, Any]:
+    """Declare every ``name: default`` of a settings module's ``PARAMETER_DEFAULTS``; the values.
+
+    A float default also accepts an integer override (``-p chunk_interval:=1``); a None default
+    is a string array whose unset value reads as ``[]``.
+    """
+    out: dict[str, Any] = {}
+    for name, default in defaults.items():
+        descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
+        default = Parameter.Type.STRING_ARRAY if default is None else default
+        value = node.declare_parameter(name, default, descriptor).value
+        out[name] = [] if value is None else value
+    return out
+
+
+def keep_last_qos(depth: int, reliability: int, durability: int) -> QoSProfile:
+    """A keep-last profile of ``depth`` with the rmw enum integers of a recorded/planned policy."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy(reliability), durability=DurabilityPolicy(durability))
+
+
 def declare_floats(
     node, name: str, ptype: Parameter.Type, default: Any = None, description: str = "",
     read_only: bool = True,

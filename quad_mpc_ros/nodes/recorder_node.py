@@ -34,29 +34,25 @@ import time
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from .. import names
 from ..mcap_io.graph_discovery import GraphSettler, pick_type_hash, plan_topic, policy_label
 from ..mcap_io.qos import profile_to_dict
 from ..mcap_io.reader import message_class
-from ..mcap_io.recording import RecordingSink
+from ..mcap_io.recording import RecordingSink, drain_until_quiet
 from ..mcap_io.recorder_settings import PARAMETER_DEFAULTS, RecorderSettings
 from ..mcap_io.topic_selection import TopicSelection, absolute_pattern, is_pattern
 from ..mcap_io.writer import McapLogWriter
 from ..ros_env import ensure_ament_prefix_path
+from . import common
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_SLICE_S = 0.1  # s: longest delay between a stop signal and starting to finish the file
-DRAIN_QUIET_S = 0.2  # s: after a stop, the queues count as drained once this long quiet
-DRAIN_MAX_S = 3.0  # s: longest drain after a stop (then the file is finished regardless)
 NODE_NAME = names.RECORDER_NODE
 DRAIN_LIMIT = 256  # messages taken per callback beyond the first
 
@@ -67,7 +63,7 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         ensure_ament_prefix_path()
-        p = self._declare_parameters()
+        p = common.declare_defaults(self, PARAMETER_DEFAULTS)
         s = self.settings = RecorderSettings.from_parameters(
             p, tuple(map(self._resolve, p["topics"])), tuple(map(self._resolve, p["exclude"])))
         self._selection = TopicSelection(s.topics, s.exclude, s.include_hidden)
@@ -91,16 +87,6 @@ class RecorderNode(Node):
         self._discover()
 
     # -- parameters ---------------------------------------------------------------------
-    def _declare_parameters(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for name, default in PARAMETER_DEFAULTS.items():
-            # floats accept integer overrides too (``-p chunk_interval:=1``)
-            descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
-            default = Parameter.Type.STRING_ARRAY if default is None else default
-            value = self.declare_parameter(name, default, descriptor).value
-            out[name] = [] if value is None else value
-        return out
-
     def _resolve(self, name: str) -> str:
         return absolute_pattern(name) if is_pattern(name) else self.resolve_topic_name(name)
 
@@ -151,12 +137,7 @@ class RecorderNode(Node):
         self.get_logger().info(f"subscribed to {topic} [{type_name}] ({policy_label(policy)})")
 
     def _create_subscription(self, topic: str, msg_type: type, policy: tuple[int, int]) -> None:
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=self.settings.qos_depth,
-            reliability=ReliabilityPolicy(policy[0]),
-            durability=DurabilityPolicy(policy[1]),
-        )
+        qos = common.keep_last_qos(self.settings.qos_depth, *policy)
         callback = functools.partial(self._on_message, topic)
         self._subs[topic] = self.create_subscription(msg_type, topic, callback, qos, raw=True)
         self._sub_policy[topic] = policy
@@ -211,21 +192,6 @@ class RecorderNode(Node):
         self._sink.close(self.get_logger() if self.context.ok() else get_logger(f"{NODE_NAME}.exit"))
 
 
-def _drain(node: RecorderNode) -> None:
-    """After a stop signal: keep taking what is already queued (the nodes it records stop
-    first, but a fast lockstep loop can leave a backlog) until nothing new arrived for
-    DRAIN_QUIET_S, at most DRAIN_MAX_S, then the file is finished."""
-    deadline = time.monotonic() + DRAIN_MAX_S
-    last, quiet_since = node.message_count, time.monotonic()
-    while rclpy.ok() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.02)
-        now = time.monotonic()
-        if node.message_count != last:
-            last, quiet_since = node.message_count, now
-        elif now - quiet_since >= DRAIN_QUIET_S:
-            return
-
-
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT / SIGTERM, then finish the file. Returns the exit code.
 
@@ -246,7 +212,8 @@ def main(args: list[str] | None = None) -> int:
         node = RecorderNode()
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=SPIN_SLICE_S)
-        _drain(node)
+        drain_until_quiet(lambda: rclpy.spin_once(node, timeout_sec=0.02),
+                          lambda: node.message_count, rclpy.ok)
     except ExternalShutdownException:
         pass
     except (ValueError, OSError, ParameterException) as exc:

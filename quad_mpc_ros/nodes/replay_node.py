@@ -35,14 +35,13 @@ import time
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import ReliabilityPolicy
 
 from .. import names
 from ..mcap_io.reader import LogMessage, LogReader, McapLogError, TruncatedLogError, message_class
@@ -66,7 +65,7 @@ class ReplayNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.settings = s = ReplaySettings.from_parameters(self._declare_parameters())
+        self.settings = s = ReplaySettings.from_parameters(common.declare_defaults(self, PARAMETER_DEFAULTS))
         self._reader = LogReader(s.input, allow_truncated=s.allow_truncated)
         self._pubs: dict[str, Any] = {}
         self._clock_pub = None
@@ -84,15 +83,6 @@ class ReplayNode(Node):
         )
 
     # -- set-up -------------------------------------------------------------------------
-    def _declare_parameters(self) -> dict[str, Any]:
-        v: dict[str, Any] = {}
-        for name, default in PARAMETER_DEFAULTS.items():
-            descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
-            default = Parameter.Type.STRING_ARRAY if default is None else default
-            value = self.declare_parameter(name, default, descriptor).value
-            v[name] = [] if value is None else value
-        return v
-
     def _select_topics(self) -> None:
         plan = plan_replay(self._reader.topics, self.settings)
         if plan.clock_dropped:
@@ -115,12 +105,7 @@ class ReplayNode(Node):
         except McapLogError as exc:
             self.get_logger().warning(f"skipping {topic.source}: {exc}")
             return
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=self.settings.qos_depth,
-            reliability=ReliabilityPolicy(topic.reliability),
-            durability=DurabilityPolicy(topic.durability),
-        )
+        qos = common.keep_last_qos(self.settings.qos_depth, topic.reliability, topic.durability)
         self._pubs[topic.source] = self.create_publisher(msg_type, topic.target, qos)
         self._count += topic.message_count
         if topic.target != topic.source:

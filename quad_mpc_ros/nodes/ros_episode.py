@@ -22,6 +22,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -32,6 +33,7 @@ from std_srvs.srv import Trigger
 from .. import names
 from ..core.errors import WeightsError
 from ..core.lockstep_episode import LockstepEpisodeMonitor
+from ..core.tuning import checkpoint_iterations
 from . import common, service_call
 
 
@@ -41,6 +43,20 @@ class TuningStopped(Exception):
 
 class EvaluationFailed(RuntimeError):
     """An episode could not be flown (service time-out, missing odometry...)."""
+
+
+def run_outcome(exc: Exception, interrupted: bool, out_dir: str) -> tuple[str, int, str]:
+    """How a tuning run in ``out_dir`` that raised ``exc`` ended: (state, exit code, log line).
+
+    TuningStopped, or any error while ``interrupted`` (node closing: Ctrl-C / SIGTERM took
+    rclpy's context down), is ``stopped`` (code 0; the line gives the checkpoint's iterations);
+    anything else ``failed`` (code 1; the type is named unless it is an expected error).
+    """
+    if isinstance(exc, TuningStopped) or interrupted:
+        return "stopped", 0, (f"tuning interrupted; checkpoint in {out_dir} holds "
+                              f"{checkpoint_iterations(out_dir)} iterations (resume: true continues)")
+    expected = isinstance(exc, (EvaluationFailed, ValueError, OSError))
+    return "failed", 1, f"tuning failed: {exc if expected else f'{type(exc).__name__}: {exc}'}"
 
 
 class RosEpisodeEvaluator:
@@ -143,6 +159,12 @@ class VehicleFleet:
         for e in self.evaluators:
             self._free.put(e)
 
+    def describe(self, node) -> str:
+        """``MPC <services>, plant <services>``: what the fleet calls, as resolved for ``node``."""
+        sn = service_call.service_name
+        return (f"MPC {', '.join(sn(node, e.param_client) for e in self.evaluators)}, plant "
+                f"{', '.join(sn(node, e.reset_client) for e in self.evaluators)}")
+
     @property
     def wall_times(self) -> list[float]:
         """Wall s of every episode flown, all vehicles."""
@@ -159,3 +181,26 @@ class VehicleFleet:
         """Set the weights on every vehicle's MPC."""
         for e in self.evaluators:
             e.set_mpc_parameters(q, r, target)
+
+    def finished_line(self, summary: dict[str, Any], out_dir: str, vehicles: list[str]) -> str:
+        """The end-of-run log line: iterations, costs, wall s per episode (episodes per vehicle)."""
+        s, times = summary, self.wall_times
+        per = sum(times) / len(times) if times else float("nan")
+        per_vehicle = zip(vehicles, self.evaluators, strict=False)
+        return (
+            f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, best "
+            f"cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, {per:.3f} s per episode "
+            f"through ROS; files in {out_dir}" + ("; episodes per vehicle: " + ", ".join(
+                f"{v} {len(e.wall_times)}" for v, e in per_vehicle) if vehicles else ""))
+
+    def apply_final_weights(self, weights: tuple[np.ndarray, np.ndarray] | None, label: str,
+                            logger: Any) -> None:
+        """Set the final ``weights`` (None: nothing) on every MPC; log the result or the failure."""
+        if weights is None:
+            return
+        try:
+            self.set_mpc_parameters(*weights, target=False)
+        except EvaluationFailed as exc:
+            logger.error(f"could not apply the final weights to the MPC: {exc}")
+            return
+        logger.info(f"applied {label} weights q={weights[0].tolist()}, r={weights[1].tolist()}")

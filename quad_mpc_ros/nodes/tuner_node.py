@@ -51,13 +51,13 @@ from std_srvs.srv import Trigger
 from .. import names
 from ..core.episode import PAPER_STEPS
 from ..core.fala import REINFORCEMENTS, FalaConfig
-from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, load_checkpoint, run_tuning
+from ..core.tuning import DEFAULT_MAX_ITERATIONS, IterationInfo, automaton_names, run_tuning
 from ..core.weights import APPLY_CHOICES, choose_final_weights
 from ..suite_plan import default_tune_out
-from . import common, fala_messages, service_call
+from . import common, fala_messages
 from .cli_help import exit_on_help, usage_from_doc
 from .common import LATCHED_QOS, MONITOR_QOS
-from .ros_episode import EvaluationFailed, RosEpisodeEvaluator, TuningStopped, VehicleFleet  # noqa: F401
+from .ros_episode import RosEpisodeEvaluator, VehicleFleet, run_outcome
 
 NODE_NAME = names.TUNER_NODE
 EPISODE_FIELDS = fala_messages.EPISODE_FIELDS
@@ -143,12 +143,9 @@ class TunerNode(Node):
         return mpc_node
 
     def _log_configuration(self) -> None:
-        sn, fleet = service_call.service_name, self._evaluate.evaluators
         self.get_logger().info(
             f"FALA tuner: out_dir {self.out_dir}, seed {self.seed}, max {self.max_iterations} iterations "
-            f"of {self.episode_steps} steps, batch {self.batch}, MPC "
-            f"{', '.join(sn(self, e.param_client) for e in fleet)}, plant "
-            f"{', '.join(sn(self, e.reset_client) for e in fleet)}"
+            f"of {self.episode_steps} steps, batch {self.batch}, {self._evaluate.describe(self)}"
             + ("" if self.autostart else "; waiting for fala/start"))
 
     # -- services ---------------------------------------------------------------
@@ -197,19 +194,8 @@ class TunerNode(Node):
             self._finish()
             self.state = "finished"
         except Exception as exc:  # noqa: BLE001 - every end is logged, none is silent
-            if isinstance(exc, TuningStopped) or self._closing.is_set() or not self.context.ok():
-                self.state = "stopped"  # Ctrl-C / SIGTERM: rclpy's context went down under us
-                try:
-                    n = int((load_checkpoint(self.out_dir) or {}).get("iteration", 0))
-                except (ValueError, OSError):
-                    n = 0
-                log().info(f"tuning interrupted; checkpoint in {self.out_dir} holds {n} iterations "
-                           "(resume: true continues)")
-            else:
-                self.state, code = "failed", 1
-                what = str(exc) if isinstance(exc, (EvaluationFailed, ValueError, OSError)) \
-                    else f"{type(exc).__name__}: {exc}"
-                log().error(f"tuning failed: {what}")
+            self.state, code, line = run_outcome(exc, self._closing_down(), self.out_dir)
+            (log().info if code == 0 else log().error)(line)
         if self.done is not None and not self._closing.is_set():
             self.done.set_result(code)
 
@@ -227,28 +213,12 @@ class TunerNode(Node):
 
     def _finish(self) -> None:
         """Log the summary, write the figures, apply the final weights."""
-        s, times = self.summary or {}, self._evaluate.wall_times
-        per = sum(times) / len(times) if times else float("nan")
-        per_vehicle = zip(self.vehicles, self._evaluate.evaluators, strict=False)
-        self.get_logger().info(
-            f"tuning finished: {s.get('iterations')} iterations, converged {s.get('converged')}, best "
-            f"cost {s.get('best_cost')}, learned cost {s.get('learned_cost')}, {per:.3f} s per episode "
-            f"through ROS; files in {self.out_dir}" + ("; episodes per vehicle: " + ", ".join(
-                f"{v} {len(e.wall_times)}" for v, e in per_vehicle) if self.vehicles else ""))
+        self.get_logger().info(self._evaluate.finished_line(self.summary or {}, self.out_dir, self.vehicles))
         if self.plots:
-            from ..plotting.tuning import plot_cost, plot_fig2
+            from ..plotting.tuning import plot_run_figures
 
-            plot_fig2(self.out_dir)
-            plot_cost(self.out_dir)
-        w = self.final_weights()
-        if w is not None:
-            try:
-                self._evaluate.set_mpc_parameters(*w, target=False)
-            except EvaluationFailed as exc:
-                self.get_logger().error(f"could not apply the final weights to the MPC: {exc}")
-                return
-            self.get_logger().info(
-                f"applied {self.apply_weights} weights q={w[0].tolist()}, r={w[1].tolist()}")
+            plot_run_figures(self.out_dir)
+        self._evaluate.apply_final_weights(self.final_weights(), self.apply_weights, self.get_logger())
 
     def final_weights(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The weights ``apply_weights`` selects from the summary (None for ``none``)."""

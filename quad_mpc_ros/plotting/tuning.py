@@ -87,3 +87,9 @@ def plot_cost(out_dir: str | os.PathLike, path: str | os.PathLike | None = None)
     ax.grid(True, alpha=0.3)
     ax.legend()
     return save(fig, Path(path) if path is not None else out / COST_FILE)
+
+
+def plot_run_figures(out_dir: str | os.PathLike) -> None:
+    """Both figures of a tuning run in ``out_dir``: :data:`FIG2_FILE` and :data:`COST_FILE`."""
+    plot_fig2(out_dir)
+    plot_cost(out_dir)
