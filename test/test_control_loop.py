@@ -107,3 +107,18 @@ def test_new_episode_after_a_weight_change_starts_the_disturbance_estimate_afres
     fresh.set_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)
     np.testing.assert_array_equal(fly(used, 20), fly(fresh, 20))
     assert used.episodes == 1
+
+
+def test_take_goal_counts_a_rejected_goal_and_keeps_then_clears_its_reason():
+    loop = GuidanceLoop(MPC(P), SetpointTarget(20.0))
+    rejected = {"setpoint": 0, "trajectory": 0}
+
+    def bad():
+        raise ValueError("frame 'map' is not 'world'")
+
+    reason = loop.take_goal("setpoint", bad, rejected)
+    assert reason == "setpoint rejected: frame 'map' is not 'world'"
+    assert rejected == {"setpoint": 1, "trajectory": 0} and loop.problems.last == reason
+    taken = []
+    assert loop.take_goal("setpoint", lambda: taken.append(1), rejected) is None
+    assert taken == [1] and rejected["setpoint"] == 1 and loop.problems.last != reason

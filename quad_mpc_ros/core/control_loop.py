@@ -17,14 +17,16 @@ used to carry itself:
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from .guidance import OdometryLimits, ProblemLog, StepTarget, TargetSource, check_odometry
 from .mpc import MPC, MpcSolution
 from .tracking import is_new_episode
+
+DEFAULT_LIMITS = OdometryLimits()  # the OdometryLimits defaults (frozen: shared safely)
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ class StepResult:
 class GuidanceLoop:
     """The MPC, its target source and the per-step bookkeeping (counters, problems)."""
 
-    def __init__(self, mpc: MPC, source: TargetSource, limits: OdometryLimits = OdometryLimits()) -> None:
+    def __init__(self, mpc: MPC, source: TargetSource, limits: OdometryLimits = DEFAULT_LIMITS) -> None:
         self.mpc = mpc
         self.source = source
         self.limits = limits
@@ -132,6 +134,20 @@ class GuidanceLoop:
         result = StepResult(sol.u, sol, target, "solved", new)
         self._last = (stamp_ns, np.array(x, dtype=float), result)
         return result
+
+    def take_goal(self, kind: str, apply: Callable[[], object], rejected: dict[str, int]) -> str | None:
+        """Apply a goal of ``kind`` (``setpoint`` | ``trajectory``) by calling ``apply``; a
+        ValueError rejects it: counted in ``rejected[kind]``, the reason kept as the problem
+        ``kind`` (``last_problem``) and returned. None: taken (the problem cleared)."""
+        try:
+            apply()
+        except ValueError as exc:
+            rejected[kind] += 1
+            reason = f"{kind} rejected: {exc}"
+            self.problems.set(kind, reason)
+            return reason
+        self.problems.clear(kind)
+        return None
 
     def source_max_distance(self) -> float:
         """The carrot radius of the target source (m), nan if it has none."""

@@ -229,16 +229,8 @@ class MpcNode(LifecycleNode):
 
     def _take(self, kind: str, apply) -> None:
         """Apply a setpoint / trajectory; a bad one is rejected with the reason (status, log)."""
-        if self.loop is None:
-            return
-        try:
-            apply()
-        except ValueError as exc:
-            self.rejected[kind] += 1
-            self.loop.problems.set(kind, f"{kind} rejected: {exc}")
-            self.get_logger().warn(f"{kind} rejected: {exc}", throttle_duration_sec=1.0)
-            return
-        self.loop.problems.clear(kind)
+        if self.loop is not None and (reason := self.loop.take_goal(kind, apply, self.rejected)):
+            self.get_logger().warn(reason, throttle_duration_sec=1.0)
 
 def main(args: list[str] | None = None) -> int:
     """Run the MPC node until SIGINT / SIGTERM; exit code 1 on invalid parameters."""

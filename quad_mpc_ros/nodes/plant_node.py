@@ -38,7 +38,7 @@ import time
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -49,9 +49,10 @@ from std_srvs.srv import Trigger
 from .. import names
 from ..core.dynamics import Plant
 from ..core.episode import hover_state
-from ..core.lockstep import Action, CommandHold, Lockstep, Phase, Verdict
-from . import common, plant_parameters
+from ..core.lockstep import CommandHold, Lockstep
+from . import common, plant_lockstep, plant_parameters
 from .common import COMMAND_QOS, MONITOR_QOS, ODOM_PUB_QOS
+from .plant_lockstep import LockstepDriver
 
 NODE_NAME = names.PLANT_NODE
 
@@ -81,6 +82,8 @@ class PlantNode(LifecycleNode):
     def _create_entities(self) -> None:
         self.params, self.mode, self.command_timeout = self.cfg.vehicle, self.cfg.mode, self.cfg.command_timeout
         self.lockstep = Lockstep(self.cfg.lockstep)
+        self._stepper = LockstepDriver(self.lockstep, self._graph, self._publish, self._integrate,
+                                       self._start_episode, self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
         # the state as 12 floats between steps; one reused Odometry and Clock (issue 12)
@@ -99,7 +102,7 @@ class PlantNode(LifecycleNode):
         self.create_service(Trigger, names.RESET, self._on_reset)
         steady = common.steady_clock()
         if self.mode == "lockstep":
-            self.create_timer(min(0.05, self.command_timeout / 2.0), self._on_lockstep_timer, clock=steady)
+            self.create_timer(min(0.05, self.command_timeout / 2.0), self._stepper.tick, clock=steady)
         else:
             self.create_timer(self.params.dt, self._on_realtime_tick, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -143,23 +146,21 @@ class PlantNode(LifecycleNode):
     # -- stepping -------------------------------------------------------------------------
     def _restart_state(self) -> None:
         self._plant.reset(hover_state(self._initial_position, self._initial_yaw))
-        self._u = self._hover.copy()
+        self._stepper.restart(self._hover.copy())
         self._hold = CommandHold(self._hover, self.command_timeout)
-        self._diverged_logged, self._held_logged = False, -1
+        self._diverged_logged = False
 
     def _request_episode(self) -> None:
         """Reset now, or once the answers in flight to the current lockstep step arrived
         (core.lockstep RESETTING: they must not be taken for the new step 0's answer)."""
-        if self.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):
+        if self.mode != "lockstep" or self._stepper.request_reset():
             self._start_episode()
-        else:
-            self.get_logger().debug(f"reset deferred until the answer to step {self.lockstep.k} arrived")
 
     def _start_episode(self) -> None:
         self._restart_state()
         self.lockstep.reset()
         if self.mode == "lockstep":
-            self._offer()
+            self._stepper.offer()
         else:
             self._publish(self.get_clock().now().to_msg())
 
@@ -171,17 +172,6 @@ class PlantNode(LifecycleNode):
             self._clock_msg.clock = stamp
             self._clock_pub.publish(self._clock_msg)
         common.publish_live(self, self._odom_pub, self._odom.fill(self._plant.floats, stamp))
-
-    def _offer(self) -> None:
-        """Lockstep: publish step k, or hold it for subscribers (logged once per step)."""
-        ls = self.lockstep
-        if ls.offer(time.monotonic(), self._graph()):
-            self._publish(common.ns_to_stamp(ls.stamp_ns))
-            if ls.phase is Phase.PAUSED and ls.k > 0:
-                self.get_logger().info(f"reached max_steps = {ls.config.max_steps}; paused until reset")
-        elif ls.phase is Phase.HELD and self._held_logged != ls.k:
-            self._held_logged = ls.k
-            self.get_logger().info(f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
 
     @property
     def state(self) -> np.ndarray:
@@ -195,11 +185,6 @@ class PlantNode(LifecycleNode):
             self.get_logger().error("state became non-finite (diverging controller?); call reset")
             self._diverged_logged = True
 
-    def _advance(self) -> None:  # lockstep: integrate step k with the held command, offer k+1
-        self._integrate(self._u)
-        self.lockstep.stepped()
-        self._offer()
-
     def _on_wrench(self, msg: WrenchStamped) -> None:
         u = common.wrench_to_u(msg, self.params.l)
         if not np.all(np.isfinite(u)):
@@ -210,30 +195,7 @@ class PlantNode(LifecycleNode):
         if self.mode == "realtime":
             self._hold.update(u, time.monotonic())
             return
-        verdict = self.lockstep.command(common.stamp_to_ns(msg.header.stamp))
-        if verdict is Verdict.STEP:
-            self._u = u
-            self._advance()
-        elif verdict is Verdict.RESET:  # the old episode's last awaited answer: dropped
-            self._start_episode()
-
-    def _on_lockstep_timer(self) -> None:
-        ls = self.lockstep
-        action = ls.tick(time.monotonic(), self._graph())
-        if action is Action.RESET:
-            self._start_episode()
-            return
-        text = ls.explain(action, self._u.tolist())
-        if action is Action.NO_CONTROLLER:
-            self.get_logger().info(text, throttle_duration_sec=5.0)
-        elif action is Action.RETRY:  # one throttled call site per kind of message
-            self.get_logger().warn(text, throttle_duration_sec=1.0)
-        elif action is Action.TIME_OUT:
-            self.get_logger().warn(text, throttle_duration_sec=1.0)
-            self._advance()
-            return
-        if action is not Action.NONE:
-            self._offer()
+        self._stepper.command(u, common.stamp_to_ns(msg.header.stamp))
 
     def _on_realtime_tick(self) -> None:
         if not self._active:
@@ -246,13 +208,10 @@ class PlantNode(LifecycleNode):
 
     def _publish_diagnostics(self) -> None:
         ls = self.lockstep
-        level = DiagnosticStatus.WARN if ls.timeouts or self.rejected_commands or self._hold.stale else DiagnosticStatus.OK
-        values = {"active": self._active, "mode": self.mode, "step": ls.k, "phase": ls.phase.value,
-                  "timeouts": ls.timeouts, "rejected_commands": self.rejected_commands}
         stamp = common.ns_to_stamp(ls.stamp_ns) if self.mode == "lockstep" else self.get_clock().now().to_msg()
-        self._diag_pub.publish(common.diagnostic_array(
-            stamp, f"{self.get_name()}: simulator", level, "active" if self._active else "inactive", values,
-            self.cfg.hardware_id))
+        self._diag_pub.publish(plant_lockstep.diagnostics(
+            stamp, f"{self.get_name()}: simulator", self.cfg.hardware_id, ls, self.mode, self._active,
+            self.rejected_commands, self._hold.stale))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if not self._active:  # the first reset brings a waiting plant up (autostart false)
