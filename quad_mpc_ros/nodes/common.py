@@ -24,7 +24,8 @@ import signal
 import threading
 import time
 from dataclasses import fields
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -275,11 +276,11 @@ def state_to_odometry(
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    x = np.asarray(x, dtype=float)
-    if np.all(np.isfinite(x)):
-        pos, quat, v_b, w_b = frames.state_to_odometry(x)
+    xs = np.asarray(x, dtype=float)
+    if np.all(np.isfinite(xs)):
+        pos, quat, v_b, w_b = frames.state_to_odometry(xs)
     else:  # keep NaN/inf visible instead of failing in the conversion
-        pos, quat, v_b, w_b = x[0:3], np.array([math.nan] * 4), x[6:9], x[9:12]
+        pos, quat, v_b, w_b = xs[0:3], np.array([math.nan] * 4), xs[6:9], xs[9:12]
     p = msg.pose.pose
     p.position.x, p.position.y, p.position.z = (float(v) for v in pos)
     o = p.orientation
@@ -509,7 +510,8 @@ def _floats_or_none(value: Any, ptype: Parameter.Type) -> Any:
 
     if ptype == Parameter.Type.DOUBLE:
         return float(value) if number(value) else None
-    if isinstance(value, (list, tuple)) or (hasattr(value, "__len__") and not isinstance(value, (str, bytes))):
+    sized = hasattr(value, "__len__") and not isinstance(value, (str, bytes))
+    if isinstance(value, (list, tuple)) or sized:
         items = list(value)
         if items and all(number(v) for v in items):
             return [float(v) for v in items]
@@ -603,9 +605,10 @@ def vehicle_parameters(node, horizon: bool = False, limits: bool = True) -> Quad
         value = declare(node, name, list(default) if f == "kd" else float(default), _VEHICLE_DOC[f])
         over[f] = tuple(as_float_list(value, name, (3,))) if f == "kd" else as_float(value, name)
     lim = {}
-    for f in fields(Limits) if limits else ():
-        name = f"limits.{f.name}"
-        lim[f.name] = as_float(declare(node, name, float(getattr(base.limits, f.name)), "limit"), name)
+    for field in fields(Limits) if limits else ():
+        name = f"limits.{field.name}"
+        default = float(getattr(base.limits, field.name))
+        lim[field.name] = as_float(declare(node, name, default, "limit"), name)
     over["dt"] = as_float(declare(node, "dt", float(base.dt), "sampling time T (s)"), "dt", positive=True)
     if horizon:
         value = declare(node, "horizon", int(base.horizon), "MPC horizon N (steps)")
