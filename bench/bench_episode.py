@@ -116,7 +116,7 @@ def run(quick: bool = False) -> dict:
     for name, (q, r) in {"paper_learned": (PAPER_LEARNED.q, PAPER_LEARNED.r),
                          "aggressive": (AGGRESSIVE_Q, AGGRESSIVE_R)}.items():
         run_episode(q, r)  # warm-up (imports, caches)
-        t = stats_us(time_calls(lambda: run_episode(q, r), reps))
+        t = stats_us(time_calls(lambda q=q, r=r: run_episode(q, r), reps))
         prof = cProfile.Profile()
         prof.enable()
         ep = run_episode(q, r)

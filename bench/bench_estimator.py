@@ -55,7 +55,7 @@ def run(quick: bool = False) -> dict:
     for _ in range(reps):
         est.reset()
         prev = None
-        for x, u in zip(states, inputs):
+        for x, u in zip(states, inputs, strict=True):
             t0 = time.perf_counter()
             d = est.update(x, prev)
             steady_state_target(target, d, ff)
@@ -77,7 +77,7 @@ def run(quick: bool = False) -> dict:
         for _ in range(reps):
             mpc.reset()
             mpc.prepare()
-            for x, r in zip(states, refs):
+            for x, r in zip(states, refs, strict=True):
                 t0 = time.perf_counter()
                 mpc.solve(x, r)
                 times.append(time.perf_counter() - t0)

@@ -70,7 +70,7 @@ def _steps(q, r, states: np.ndarray, reps: int) -> dict:
             if first_mpc:
                 sol, dt_mpc = _timed(mpc.solve, x)
             dx0 = error_state(x)
-            u_cf, dt_cf = _timed(lambda: lean.closed_form(error_state(x)))
+            u_cf, dt_cf = _timed(lambda lean=lean, x=x: lean.closed_form(error_state(x)))
             if not first_mpc:
                 sol, dt_mpc = _timed(mpc.solve, x)
             t["mpc_all"].append(dt_mpc)
@@ -84,13 +84,13 @@ def _steps(q, r, states: np.ndarray, reps: int) -> dict:
                 continue
             qv, lo, hi = lean.qp_data(dx0)  # data outside the timed region of the bare solver
 
-            def bare_solve():
+            def bare_solve(bare=bare, qv=qv, hi=hi, lo=lo):
                 bare.update(f=qv, bupper=hi, blower=lo)
                 return bare.solve()
 
             (g, _f, flag, _info), dt_bare = _timed(bare_solve)
             # the whole lean step, as MPC.solve's: error state, failed closed-form test, QP
-            (u_lean, _m), dt_lean = _timed(lambda: lean.solve(error_state(x)))
+            (u_lean, _m), dt_lean = _timed(lambda lean=lean, x=x: lean.solve(error_state(x)))
             t["mpc_qp"].append(dt_mpc)
             t["bare_daqp_qp"].append(dt_bare)
             t["lean_qp"].append(dt_lean)

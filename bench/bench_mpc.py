@@ -193,11 +193,11 @@ def run(quick: bool = False) -> dict:
         a = m.a_qp
         s = MpcOptions().qp
         qp_steps = [i for i, meth in enumerate(methods) if meth == "qp"]
-        cands = [lambda: _Cvxpy(m, s)] + [
-            (lambda f=f: f(m.h, a, s)) for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])
+        cands = [lambda m=m, s=s: _Cvxpy(m, s)] + [
+            (lambda f=f, m=m, a=a, s=s: f(m.h, a, s)) for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])
         ]
         names = ["cvxpy_osqp"] + [f.name for f in _available([_Osqp, _Daqp, _ProxQp, _Clarabel])]
-        for label, make in zip(names, cands):
+        for label, make in zip(names, cands, strict=True):
             dev, nfail = 0.0, 0
             for rep in range(1 if label == "clarabel" else reps):  # set up per call: slow
                 solver = make()

@@ -69,7 +69,7 @@ def bench_writer_only(tmp: Path, payload: int, count: int) -> tuple[float, float
     with McapLogWriter(tmp / "writer_only.mcap") as writer:
         writer.add_topic("/bench", "std_msgs/msg/Float64MultiArray")
         t0 = time.perf_counter()
-        for i, d in enumerate(data):
+        for d in data:
             writer.write("/bench", d, time.time_ns())
         writer.flush()
         dt = time.perf_counter() - t0

@@ -116,7 +116,7 @@ def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
     ex.spin_until_future_complete(fut, timeout_sec=max(end - time.monotonic(), 0.1))
     while time.monotonic() < end and (n * DT_NS) not in odom:
         ex.spin_once(timeout_sec=0.1)
-    cpu = [(b - a) * 1e3 / n for a, b in zip(cpu0, _cpu_s(pids or []))]
+    cpu = [(b - a) * 1e3 / n for a, b in zip(cpu0, _cpu_s(pids or []), strict=True)]
     node.destroy_node()
     rclpy.try_shutdown()
     if n * DT_NS not in odom:
@@ -134,7 +134,7 @@ def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
         "latency_ms": _stats_ms([cmd[s][0] - odom[s][0] for s in steps]),
         "arrival_real_time_factor": sim / wall_arrival,
         "arrival_latency_ms": _stats_ms([cmd[s][1] - odom[s][1] for s in steps]),
-        "cpu_ms_per_step": dict(zip(("plant_node", "mpc_node"), cpu)),
+        "cpu_ms_per_step": dict(zip(("plant_node", "mpc_node"), cpu, strict=False))  # no pids: none,
     }
 
 
@@ -285,7 +285,7 @@ def _pp_driver(n: int, kind: str, timeout: float, pids: list[int] | None = None)
         ok = one(k)
         rtt.append(time.perf_counter() - t0)
     wall = time.perf_counter() - t_start
-    cpu = [(b - a) * 1e3 / max(n, 1) for a, b in zip(cpu0, _cpu_s([os.getpid(), *(pids or [])]))]
+    cpu = [(b - a) * 1e3 / max(n, 1) for a, b in zip(cpu0, _cpu_s([os.getpid(), *(pids or [])]), strict=True)]
     for _ in range(3):
         stop_pub.publish(Empty())
         spin(0.01)
@@ -296,7 +296,7 @@ def _pp_driver(n: int, kind: str, timeout: float, pids: list[int] | None = None)
         return {"available": False, "reason": f"ping-pong ({kind}) stalled after {len(rtt)} of {n}"}
     return {"available": True, "executor": kind, "steps": n, "wall_s": wall,
             "step_ms_mean": wall * 1e3 / n, "round_trip_ms": _stats_ms(rtt),
-            "cpu_ms_per_step": dict(zip(("driver", "echo"), cpu))}
+            "cpu_ms_per_step": dict(zip(("driver", "echo"), cpu, strict=False))}  # no pids: driver only
 
 
 def run_pingpong(n: int, kind: str = "single", driver_kind: str | None = None) -> dict:
@@ -475,7 +475,7 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None,
                         exe.replace("_node", ""), executor, "--ros-args"]
             for p in params:
                 argv += ["-p", p]
-            log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")
+            log = open(logs / f"bench_ros_{exe}_{os.getpid()}.log", "w")  # noqa: SIM115 (outlives this block: closed with its process in the finally below)
             # cwd outside any source tree: ``python -m`` puts the cwd before PYTHONPATH, which
             # would run the tree the bench was started from instead of ``code``
             procs.append((subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT,

@@ -1,6 +1,7 @@
 """``make bench``: run every benchmark, write ``results.json`` and ``RESULTS.md``, print the table.
 
-Usage: ``python bench/run_all.py [--quick] [--out DIR] [--only mpc,episode,lean,tuning,ros,estimator,executors]``
+Usage: ``python bench/run_all.py [--quick] [--out DIR]
+[--only mpc,episode,lean,tuning,ros,estimator,executors]``
 (default DIR: this folder). ``--quick`` is a fast smoke run (few states and repetitions, a short
 tuning run, 50 ROS steps): its numbers are not meant to be quoted.
 

@@ -6,6 +6,7 @@ benchmark is left out here (it starts node processes; the ROS tests cover the no
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -68,8 +69,16 @@ def test_episode_and_tuning_structure(quick_results):
         assert _is_stats(e["time"]) and e["steps"] == 150
         split = e["split_fraction"]
         keys = ("qp", "plant", "closed_form", "mpc_solve_other", "mpc_build", "rest")
+        assert set(keys) <= set(split) and split["total_s_profiled"] > 0
         parts = [split[k] for k in keys]
-        assert all(p >= 0 for p in parts) and sum(parts) == pytest.approx(1.0, abs=0.05)
+        assert all(math.isfinite(p) and p >= 0 for p in parts), split
+        # structure, not timing: 'rest' is the remainder of the profiled total (bench_episode
+        # _split), so the fractions sum to 1 by construction; 'rest' is clamped at 0 when the
+        # cumulative buckets overlap, and then the others already cover the whole total
+        if split["rest"] > 0:
+            assert sum(parts) == pytest.approx(1.0, rel=1e-9), split
+        else:
+            assert sum(parts) >= 1.0 - 1e-9, split
     tu = results["tuning"]
     assert tu["available"] and tu["iterations"] == tu["max_iterations"] == 5
     assert 1 <= tu["episodes_flown"] <= tu["iterations"] + 1

@@ -142,10 +142,10 @@ def test_target_yaw_relinearises_and_tracks(params):
 
 def test_set_weights_rebuilds_once(paper_start):
     mpc = MPC()
-    k_before = mpc.gain.copy()
+    k_before, options = mpc.gain.copy(), mpc.options
     mpc.set_weights(TRIAL_AND_ERROR.q, TRIAL_AND_ERROR.r)
     assert not np.allclose(k_before, mpc.gain)
-    mpc.options  # unchanged
+    assert mpc.options == options  # unchanged
     mpc.solve(paper_start)
     prob = mpc._prob
     mpc.solve(paper_start)

@@ -63,7 +63,8 @@ def test_lockstep_closed_loop_equals_offline_episode(ros):
             col[kind]._on(msg)
         return cb
 
-    col = {"odom": Collector(node, Odometry, "/uav7/odom"), "cmd": Collector(node, WrenchStamped, "/uav7/cmd/wrench")}
+    col = {"odom": Collector(node, Odometry, "/uav7/odom"),
+           "cmd": Collector(node, WrenchStamped, "/uav7/cmd/wrench")}
     for kind in col:
         col[kind].sub.callback = keep(kind)
     status = Collector(node, DiagnosticArray, "/uav7/mpc/status")
@@ -319,7 +320,8 @@ def test_setpoints_followed_clamped_or_rejected(probe):
     assert v["last_problem"] == ""
 
 
-@pytest.mark.parametrize("name, value", [("q_weights", [1.0, 2.0]), ("horizon", 0), ("estimator.max_force", -1.0)])
+@pytest.mark.parametrize("name, value", [("q_weights", [1.0, 2.0]), ("horizon", 0),
+                                         ("estimator.max_force", -1.0)])
 def test_invalid_startup_parameters_exit_nonzero(ros, name, value):
     argv = node_command("mpc_node") + ["--ros-args", "-p", f"{name}:={_param_literal(value)}"]
     res = ros.run(argv, timeout=60)

@@ -181,7 +181,8 @@ def test_realtime_stale_command_falls_back_to_hover(ros):
         assert m.header.stamp.sec > 0  # realtime: stamped with the node's (wall) clock
     # climb while commands stream in
     up = np.array([P.hover_thrust + 5.0, 0.0, 0.0, 0.0])
-    timer = node.create_timer(dt / 2, lambda: pub.publish(common.u_to_wrench(up, P.l, node.get_clock().now().to_msg())))
+    timer = node.create_timer(
+        dt / 2, lambda: pub.publish(common.u_to_wrench(up, P.l, node.get_clock().now().to_msg())))
     odom.wait(ros, lambda c: common.odometry_to_state(c.messages[-1])[8] > 0.2, 20, "climbing")
     timer.cancel()
     node.destroy_timer(timer)
@@ -194,7 +195,7 @@ def test_realtime_stale_command_falls_back_to_hover(ros):
     odom.wait(ros, lambda c: len(after(c)) >= 4, 20, "odometry after the fallback")
     zd = [common.odometry_to_state(m)[8] for m in after(odom)[:4]]
     assert zd[0] > 0
-    assert all(b < a for a, b in zip(zd, zd[1:])), zd  # decelerating: hover thrust, drag only
+    assert all(b < a for a, b in zip(zd, zd[1:], strict=False)), zd  # decelerating: hover thrust, drag only
 
 
 def test_unknown_executor_exits_nonzero(ros):

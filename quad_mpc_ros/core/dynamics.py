@@ -57,7 +57,7 @@ def _check(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, u
 
 
-def _force(f_ext: np.ndarray | None) -> tuple[float, float, float]:
+def _force(f_ext: np.ndarray | tuple[float, ...] | None) -> tuple[float, float, float]:
     if f_ext is None:
         return (0.0, 0.0, 0.0)
     f = np.asarray(f_ext, dtype=float)
@@ -157,7 +157,7 @@ class Plant:
         """(12,) current state (a new array)."""
         return np.array(self.floats)
 
-    def step(self, u, f_ext: np.ndarray | None = None) -> list[float]:
+    def step(self, u, f_ext: np.ndarray | tuple[float, ...] | None = None) -> list[float]:
         """Advance one step with input u (4 floats or (4,) array) held; returns the new state
         as 12 floats (also kept in :attr:`floats`). Raises ValueError on a bad shape."""
         if isinstance(u, np.ndarray):

@@ -16,7 +16,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -92,9 +92,10 @@ class EpisodeResult:
     time: (T+1,) s; states: (T+1, 12) plant states (true, not measured); targets: (T+1, 4)
     position (m) + yaw (rad) targets; inputs: (T, 4) applied U; perturbations: (T, N, 4) g plans;
     stage_costs, plan_costs: (T,) MPC stage cost and plan cost J (these three are gathered
-    from the step's solutions, ``plans``, when first read: a tuning run reads only ``cost``); tracking_error: (T,) e(t) for
-    t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP iterations; methods: (T,) solver path
-    per step; cost: eq. 14 (or the divergence penalty); diverged: bool; steps: requested steps;
+    from the step's solutions, ``plans``, when first read: a tuning run reads only ``cost``);
+    tracking_error: (T,) e(t) for t = 1..T (m); solve_times: (T,) s; iterations: (T,) OSQP
+    iterations; methods: (T,) solver path per step; cost: eq. 14 (or the divergence penalty);
+    diverged: bool; steps: requested steps;
     disturbances: (T, 3) world-frame force (N) each plan was made with (d̂ in offset-free mode,
     zeros in paper mode).
     """

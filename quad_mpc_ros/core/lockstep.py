@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 from .validation import finite_float, integer
 
@@ -196,22 +197,25 @@ class Lockstep:
         return None
 
 
-class CommandHold:
+Command = TypeVar("Command")  # what a CommandHold holds (the plant node: a (4,) U array)
+
+
+class CommandHold(Generic[Command]):
     """Realtime mode: the latest valid command, or the safe ``fallback`` (hover thrust, zero
     torques) once it is older than ``timeout`` wall s. Times are monotonic seconds."""
 
-    def __init__(self, fallback, timeout: float) -> None:
+    def __init__(self, fallback: Command, timeout: float) -> None:
         self.fallback = fallback
         self.timeout = finite_float(timeout, "command_timeout", strictly_positive=True)
         self.command = fallback
         self.received = -float("inf")
         self.stale = False
 
-    def update(self, u, now: float) -> None:
+    def update(self, u: Command, now: float) -> None:
         """A valid command arrived at ``now``."""
         self.command, self.received = u, now
 
-    def current(self, now: float) -> tuple[object, bool]:
+    def current(self, now: float) -> tuple[Command, bool]:
         """(command to apply at ``now``, True when it just became stale)."""
         stale = now - self.received > self.timeout
         became = stale and not self.stale

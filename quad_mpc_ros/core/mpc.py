@@ -32,7 +32,7 @@ from .estimator import DisturbanceEstimator, EstimatorOptions, disturbance_matri
 from .linearize import METHODS, hover_model
 from .lqr import DARE_EPSILON, stabilizing_gain
 from .params import QuadParams
-from .qp import BACKENDS, QpSettings, make_backend
+from .qp import BACKENDS, QpBackend, QpSettings, make_backend
 from .reference import Reference
 from .steady_state import FeedForward, reference_states, steady_state_target
 from .weights import PAPER_LEARNED, validate_weights
@@ -46,6 +46,7 @@ BOUNDED_IDX = ANGLE_IDX + RATE_IDX
 #: OpenBLAS runs a matrix product on several threads above m k n = 65536 *
 #: GEMM_MULTITHREAD_THRESHOLD (default 4): blocks of the set-up products stay below that.
 _BLAS_SERIAL_MNK = 250_000
+_ORIGIN = np.zeros(3)  # solve's default target (one shared array, as a default argument was)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -444,8 +445,8 @@ class _Problem:
     cost_parts: CondensedCost | None = None
     rows: BoundedRows | None = None
     offsets: OffsetMaps | None = None  # reference / disturbance maps (set up lazily)
-    hard: object | None = None  # QP back-end, hard state bounds (set up lazily)
-    soft: object | None = None  # QP back-end with slacks (set up lazily, rarely needed)
+    hard: QpBackend | None = None  # QP back-end, hard state bounds (set up lazily)
+    soft: QpBackend | None = None  # QP back-end with slacks (set up lazily, rarely needed)
 
 
 @dataclass(frozen=True)
@@ -511,7 +512,7 @@ class MPC:
         self.q, self.r = validate_weights(q, r)
         self._yaw = 0.0
         self._prob = self._build(self.q, self.r, self._yaw)
-        self._prev_g: np.ndarray | None = None
+        self._prev_g: np.ndarray | MpcSolution | None = None  # warm start: a G or a plan
         self._e = disturbance_matrix(params, self.dt, options.discretization)
         self._ff: FeedForward | None = None
         self.estimator: DisturbanceEstimator | None = None
@@ -680,7 +681,7 @@ class MPC:
     def solve(
         self,
         x: np.ndarray,
-        target: np.ndarray | Reference = np.zeros(3),
+        target: np.ndarray | Reference = _ORIGIN,
         disturbance: np.ndarray | None = None,
         applied: np.ndarray | None = None,
     ) -> MpcSolution:
@@ -759,6 +760,7 @@ class MPC:
         dx0 = self.error_state(x, target)
         if self.options.fast_path:
             maps = prob.maps
+            assert maps is not None  # set with the weights (typing only)
             w = maps.cf_step @ dx0  # [dU_0; U1 - Ue1; bounded states] at G = M dX0
             y = w[4:] + maps.cf_add
             inside = (maps.cf_lo <= y) & (y <= maps.cf_hi)  # eq. 12 row by row
@@ -796,6 +798,7 @@ class MPC:
         pays for them)."""
         prob = self._prob
         if prob.offsets is None:
+            assert prob.pred is not None and prob.cost_parts is not None and prob.rows is not None
             prob.offsets = offset_maps(prob.pred, prob.cost_parts, prob.rows, self.horizon)
         return prob.offsets
 
@@ -805,7 +808,7 @@ class MPC:
         return self._ff
 
     def _shift(self, x: np.ndarray, target: np.ndarray, ref: Reference | None,
-               d: np.ndarray) -> "_Shift":
+               d: np.ndarray) -> _Shift:
         """Reference states and inputs, initial error and affine term of one step (SPEC 11).
 
         Fixed target: X_ref,k = X_s, dU_ref,k = dU_s (steady-state target), so C = 0.
@@ -813,6 +816,7 @@ class MPC:
         - X_ref,k+1, the part of the reference the model cannot follow by itself.
         """
         n, prob, ff = self.horizon, self._prob, self._feedforward()
+        assert prob.rows is not None  # set with the weights (typing only)
         if ref is None:
             xs, us = steady_state_target(target, d, ff)
             r_states = np.broadcast_to(xs, (n + 1, 12))
@@ -820,6 +824,7 @@ class MPC:
             c = None
         else:
             r_states, r_inputs = reference_states(ref, d, ff)
+            assert prob.a is not None and prob.b is not None
             c = (r_states[:-1] @ prob.a.T + r_inputs @ prob.b.T + self._e @ d
                  - r_states[1:]).ravel()
         e0 = x - r_states[0]
@@ -837,7 +842,7 @@ class MPC:
         a linear term F e0 + Fc C; the bounds of eq. 12 apply to the absolute U1 and angles
         (offsets dU_ref, X_ref), the yaw bound to the yaw error as in paper mode.
         """
-        prob, n, ng = self._prob, self.horizon, 4 * self.horizon
+        prob, ng = self._prob, 4 * self.horizon
         sh = self._shift(x, target, ref, d)
         om = None if sh.c is None else self._offset_maps()
         if self.options.fast_path:
@@ -865,7 +870,7 @@ class MPC:
             plan = plan + np.concatenate([om.uc @ sh.c, om.sc @ sh.c])
         return self._shifted_solution(sh, g, plan, status, "qp", iters, t0, d)
 
-    def _shifted_feasible(self, prob: _Problem, closed: np.ndarray, sh: "_Shift") -> bool:
+    def _shifted_feasible(self, prob: _Problem, closed: np.ndarray, sh: _Shift) -> bool:
         """:meth:`_closed_form_feasible` on absolute U1 and angles (offsets of ``sh``)."""
         ng, n = 4 * self.horizon, self.horizon
         lim = self.params.limits
@@ -879,7 +884,7 @@ class MPC:
         p = self._prob.p
         return float(np.sum(e * e * self.q) + e[-1] @ p @ e[-1] + np.sum(v * v * self.r))
 
-    def _shifted_solution(self, sh: "_Shift", g: np.ndarray, plan: np.ndarray, status: str,
+    def _shifted_solution(self, sh: _Shift, g: np.ndarray, plan: np.ndarray, status: str,
                           method: str, iters: int, t0: float, d: np.ndarray) -> MpcSolution:
         """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]."""
         lim, n = self.params.limits, self.horizon
@@ -900,7 +905,7 @@ class MPC:
             cost=self._plan_cost(e, v), disturbance=np.array(d, dtype=float),
         )
 
-    def _shifted_fallback(self, sh: "_Shift", reason: str, iters: int, t0: float,
+    def _shifted_fallback(self, sh: _Shift, reason: str, iters: int, t0: float,
                           d: np.ndarray) -> MpcSolution:
         """Stabilising law around the reference, U1 clipped (SPEC 5 failure mode)."""
         lim, n, prob = self.params.limits, self.horizon, self._prob
@@ -949,6 +954,7 @@ class MPC:
         rad or rad/s: the solvers' own tolerance, far below anything that matters in flight).
         s_off: bounded-state rows at G = 0 when not csx dX0."""
         off = prob.csx @ dx0 if s_off is None else s_off
+        assert prob.maps is not None  # set with the weights (typing only)
         limit = prob.maps.bound_tol if tol == HARD_TOL else prob.bound + tol
         return np.count_nonzero(np.abs(prob.cs @ g + off) <= limit) == len(limit)
 
@@ -967,6 +973,7 @@ class MPC:
         as ``_bounds(soft=False)``, from the preallocated constant parts; s_off: the
         bounded-state rows at G = 0)."""
         maps = prob.maps
+        assert maps is not None  # set with the weights (typing only)
         n = self.horizon
         if offsets is None:
             off = np.empty(len(maps.qp_lo))
@@ -990,6 +997,7 @@ class MPC:
         if qg is None:
             qg = prob.f @ dx0
         self.prepare()
+        assert prob.hard is not None and prob.maps is not None  # prepare() set them up
         warm = self._warm_start() if getattr(prob.hard, "warm_starts", True) else None
         lo, hi, s_off = self._hard_bounds(prob, dx0, offsets)
         trusted = getattr(prob.hard, "solve_finite", None)  # hard bounds are finite
@@ -1012,6 +1020,7 @@ class MPC:
         status = f"soft: {res2.status} (hard: {res.status})"
         if not res2.ok:
             return None, status, iters
+        assert res2.x is not None  # ok: a usable optimum (QpResult)
         return res2.x[:ng], status, iters
 
     def _make_solution(
@@ -1022,6 +1031,7 @@ class MPC:
         prob = self._prob
         lim, n = self.params.limits, self.horizon
         maps = prob.maps
+        assert maps is not None  # set with the weights (typing only)
         u = self.ue + (maps.ux0 @ dx0 + maps.ug0 @ g)  # dU_0 rows of eqs. 10-11
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
         if not _finite(u):

@@ -24,7 +24,8 @@ import signal
 import threading
 import time
 from dataclasses import fields
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -265,7 +266,7 @@ def seconds_to_ns(seconds: float) -> int:
 
 # ---- messages -----------------------------------------------------------------------------
 def state_to_odometry(
-    x: Sequence[float], stamp: Time, frame_id: str = "world", child_frame_id: str = "base_link"
+    x: np.ndarray | Sequence[float], stamp: Time, frame_id: str = "world", child_frame_id: str = "base_link"
 ) -> Odometry:
     """Model state (12,) -> nav_msgs/Odometry (REP-147; twist in the body frame).
 
@@ -380,7 +381,7 @@ class WrenchWriter:
         self.msg = WrenchStamped()
         self.msg.header.frame_id = frame_id
 
-    def fill(self, u: Sequence[float], stamp: Time) -> WrenchStamped:
+    def fill(self, u: np.ndarray | Sequence[float], stamp: Time) -> WrenchStamped:
         """The reused message for U (4,) [U1 (N), U2 (N), U3 (N), U4 (N m)] stamped ``stamp``."""
         msg, w = self.msg, self.msg.wrench
         msg.header.stamp = stamp
@@ -488,7 +489,8 @@ def _floats_or_none(value: Any, ptype: Parameter.Type) -> Any:
 
     if ptype == Parameter.Type.DOUBLE:
         return float(value) if number(value) else None
-    if isinstance(value, (list, tuple)) or (hasattr(value, "__len__") and not isinstance(value, (str, bytes))):
+    if isinstance(value, (list, tuple)) or (
+            hasattr(value, "__len__") and not isinstance(value, (str, bytes))):
         items = list(value)
         if items and all(number(v) for v in items):
             return [float(v) for v in items]
@@ -582,9 +584,9 @@ def vehicle_parameters(node, horizon: bool = False, limits: bool = True) -> Quad
         value = declare(node, name, list(default) if f == "kd" else float(default), _VEHICLE_DOC[f])
         over[f] = tuple(as_float_list(value, name, (3,))) if f == "kd" else as_float(value, name)
     lim = {}
-    for f in fields(Limits) if limits else ():
-        name = f"limits.{f.name}"
-        lim[f.name] = as_float(declare(node, name, float(getattr(base.limits, f.name)), "limit"), name)
+    for fld in fields(Limits) if limits else ():
+        name = f"limits.{fld.name}"
+        lim[fld.name] = as_float(declare(node, name, float(getattr(base.limits, fld.name)), "limit"), name)
     over["dt"] = as_float(declare(node, "dt", float(base.dt), "sampling time T (s)"), "dt", positive=True)
     if horizon:
         value = declare(node, "horizon", int(base.horizon), "MPC horizon N (steps)")

@@ -57,7 +57,7 @@ class PathBuilder:
                 ps.header.frame_id = self.frame_id
         msg = self._path
         msg.header.stamp = common.ns_to_stamp(ns)
-        for k, (ps, xk) in enumerate(zip(msg.poses, sol.predicted_states.tolist()), start=1):
+        for k, (ps, xk) in enumerate(zip(msg.poses, sol.predicted_states.tolist(), strict=True), start=1):
             sec, nsec = divmod(ns + k * self.dt_ns, 1_000_000_000)
             ps.header.stamp.sec, ps.header.stamp.nanosec = sec, nsec
             p = ps.pose.position
@@ -122,7 +122,8 @@ def markers_msg(result: StepResult, frame_id: str, stamp) -> MarkerArray:
     if tgt is None:
         return out
     goal = tgt.goal if tgt.goal is not None else tgt.target
-    for name, pos, rgba in (("target", goal, (0.1, 0.8, 0.1, 0.9)), ("carrot", tgt.target, (1.0, 0.5, 0.0, 0.9))):
+    for name, pos, rgba in (("target", goal, (0.1, 0.8, 0.1, 0.9)),
+                            ("carrot", tgt.target, (1.0, 0.5, 0.0, 0.9))):
         m = _marker(name, Marker.SPHERE, frame_id, stamp, rgba)
         m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in pos[0:3])
         m.scale.x = m.scale.y = m.scale.z = 0.3
@@ -135,8 +136,8 @@ def markers_msg(result: StepResult, frame_id: str, stamp) -> MarkerArray:
     return out
 
 
-def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: str,
-                  result: StepResult | None, stale: bool, odom_age: float, rejected: dict[str, int]) -> dict[str, Any]:
+def status_values(loop: GuidanceLoop, stamp, sol: MpcSolution | None, message: str, result: StepResult | None,
+                  stale: bool, odom_age: float, rejected: dict[str, int]) -> dict[str, Any]:
     """The key/values of ``mpc/status`` (keys are a contract: see mpc_node); ``rejected``:
     counts of rejected 'setpoint' and 'trajectory' messages."""
     tgt = result.target if result is not None else None
@@ -176,7 +177,8 @@ def guidance_diagnostics(loop: GuidanceLoop, stamp, name: str, hardware_id: str,
                       (DiagnosticStatus.WARN, problem) if problem else
                       (DiagnosticStatus.OK, "active" if active else "inactive"))
     values: dict[str, Any] = {"active": active, "rejected_setpoints": rejected.get("setpoint", 0),
-                              "trajectories": getattr(getattr(loop, "source", None), "accepted_trajectories", 0),
+                              "trajectories": getattr(getattr(loop, "source", None),
+                                                      "accepted_trajectories", 0),
                               "rejected_trajectories": rejected.get("trajectory", 0),
                               "ignored_odometry": ignored, "last_problem": problem}
     if loop is not None:

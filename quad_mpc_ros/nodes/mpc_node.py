@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -47,6 +48,8 @@ from visualization_msgs.msg import MarkerArray
 from .. import names
 from ..core.control_loop import GuidanceLoop, StepResult
 from ..core.guidance import parse_setpoint
+from ..core.mpc import MpcSolution
+from ..core.trajectory import GuidanceTarget
 from . import common, mpc_messages, mpc_parameters
 from .common import COMMAND_QOS, MONITOR_QOS, ODOM_SUB_QOS
 
@@ -58,7 +61,9 @@ class MpcNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.loop: GuidanceLoop | None = None
-        self._active, self._entities, self._error, self._declare_error = False, [], "", ""
+        self._active, self._error, self._declare_error = False, "", ""
+        self._entities: list[Any] = []
+        self._last_result: StepResult | None = None
         try:
             self.cfg = mpc_parameters.declare(self)
             self.params, self.world_frame, self.body_frame = (
@@ -66,8 +71,7 @@ class MpcNode(LifecycleNode):
         except common.CONFIG_ERRORS as exc:  # reported by configure (and exit 1 with autostart)
             self._declare_error = str(exc)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        autostart = bool(self.get_parameter("autostart").value)
-        if autostart:
+        if bool(self.get_parameter("autostart").value):
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise common.ConfigError(self._error)
             self.trigger_activate()
@@ -99,20 +103,22 @@ class MpcNode(LifecycleNode):
         self._status_pub = pub(DiagnosticArray, names.STATUS, MONITOR_QOS)
         self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
         sub = lambda t, n, cb, q: self.create_subscription(t, n, cb, q, qos_overriding_options=o)  # noqa: E731
-        subs = [sub(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS), sub(PoseStamped, names.SETPOINT,
-                self._on_setpoint, MONITOR_QOS), sub(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory,
-                                                     MONITOR_QOS)]
-        steady = common.steady_clock()
-        timers = [self.create_timer(min(0.25, self.cfg.odom_timeout / 2.0), self._check_stale, clock=steady),
+        subs = [sub(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS),
+                sub(PoseStamped, names.SETPOINT, self._on_setpoint, MONITOR_QOS),
+                sub(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory, MONITOR_QOS)]
+        steady, stale_period = common.steady_clock(), min(0.25, self.cfg.odom_timeout / 2.0)
+        timers = [self.create_timer(stale_period, self._check_stale, clock=steady),
                   self.create_timer(1.0, self._publish_diagnostics, clock=steady)]
-        self._entities = [self._cmd_pub, self._pert_pub, self._dist_pub, self._path_pub, self._marker_pub, self._status_pub,
-                          self._diag_pub, *subs, *timers]
+        self._entities = [self._cmd_pub, self._pert_pub, self._dist_pub, self._path_pub, self._marker_pub,
+                          self._status_pub, self._diag_pub, *subs, *timers]
         self._path = mpc_messages.PathBuilder(self.world_frame, common.seconds_to_ns(self.params.dt))
         self._wrench = common.WrenchWriter(self.params.l, self.body_frame)
-        self.rejected, self._ignored, self._stale, self._frames_warned = {"setpoint": 0, "trajectory": 0}, 0, False, False
+        self.rejected = {"setpoint": 0, "trajectory": 0}
+        self._ignored, self._stale, self._frames_warned = 0, False, False
         self._last_odom_time, self._last_stamp, self._last_result = time.monotonic(), None, None
 
     def on_activate(self, state) -> TransitionCallbackReturn:
+        assert self.loop is not None  # activate follows configure (lifecycle)
         self.loop.restart()
         self._active, self._last_odom_time = True, time.monotonic()
         self.get_logger().info("active: commands flow")
@@ -140,11 +146,13 @@ class MpcNode(LifecycleNode):
         if not self._active:
             self._ignored += 1  # counted in /diagnostics: inactive, no command
             return
+        assert self.loop is not None  # active: configured
         self._last_odom_time, self._last_stamp = time.monotonic(), msg.header.stamp
         if self._stale:
             self._stale = False
             self.get_logger().info("odometry is back")
-        if not self._frames_warned and (text := common.odometry_frame_mismatch(msg, self.world_frame, self.body_frame)):
+        if not self._frames_warned and (
+                text := common.odometry_frame_mismatch(msg, self.world_frame, self.body_frame)):
             self._frames_warned = True
             self.get_logger().warn(text)
         ns = common.stamp_to_ns(msg.header.stamp)
@@ -167,17 +175,16 @@ class MpcNode(LifecycleNode):
         if result.new_episode:
             self.get_logger().info("odometry time went backwards (plant reset?): new episode, warm start "
                                    "cleared", throttle_duration_sec=2.0)
-        self._last_result = result
-        self._publish_optional(result, msg.header.stamp, ns)
-        sol = result.solution
+        self._last_result, sol = result, result.solution
+        assert sol is not None  # a solved step (not "invalid" / "repeated")
+        self._publish_optional(result, sol, msg.header.stamp, ns)
         if sol.fallback:
             self.get_logger().warn(f"MPC fallback: {sol.status}", throttle_duration_sec=1.0)
         self._publish_status(msg.header.stamp, DiagnosticStatus.WARN if sol.fallback else DiagnosticStatus.OK,
                              sol.status, result)
 
-    def _publish_optional(self, result: StepResult, stamp, ns: int) -> None:
-        """Disturbance, perturbation, path and markers: built only while someone subscribes."""
-        sol = result.solution
+    def _publish_optional(self, result: StepResult, sol: MpcSolution, stamp, ns: int) -> None:
+        """Disturbance, perturbation, path and markers of sol: built only while someone subscribes."""
         if self.cfg.publish["disturbance"] and self._dist_pub.get_subscription_count():
             self._dist_pub.publish(mpc_messages.disturbance_msg(sol.disturbance, self.world_frame, stamp))
         if self.cfg.publish["perturbation"] and self._pert_pub.get_subscription_count():
@@ -192,6 +199,7 @@ class MpcNode(LifecycleNode):
         the plan cost it reports cost ~0.3 ms per step)."""
         if not self._status_pub.get_subscription_count():
             return
+        assert self.loop is not None  # publishers exist while configured
         values = mpc_messages.status_values(
             self.loop, stamp, None if result is None else result.solution, message,
             result if result is not None else self._last_result, self._stale,
@@ -213,26 +221,27 @@ class MpcNode(LifecycleNode):
         self._publish_status(self._now_stamp(), DiagnosticStatus.STALE, f"no odometry for {age:.1f} s", None)
 
     def _publish_diagnostics(self) -> None:
+        assert self.loop is not None  # the timer exists while configured
         self._diag_pub.publish(mpc_messages.guidance_diagnostics(
             self.loop, self._now_stamp(), f"{self.get_name()}: guidance", self.cfg.hardware_id, self._active,
             self._stale, self.rejected, self._ignored))
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        self._take("setpoint", lambda: self.loop.source.set_goal(parse_setpoint(
+        self._take("setpoint", lambda target: target.set_goal(parse_setpoint(
             [p.x, p.y, p.z], [o.x, o.y, o.z, o.w], msg.header.frame_id, self.world_frame,
-            self.loop.source.current_yaw())))
+            target.current_yaw())))
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
-        self._take("trajectory", lambda: self.loop.source.set_trajectory(
-            mpc_messages.trajectory_points(msg, self.loop.source.current_yaw())))
+        self._take("trajectory", lambda target: target.set_trajectory(
+            mpc_messages.trajectory_points(msg, target.current_yaw())))
 
-    def _take(self, kind: str, apply) -> None:
+    def _take(self, kind: str, apply: Callable[[GuidanceTarget], None]) -> None:
         """Apply a setpoint / trajectory; a bad one is rejected with the reason (status, log)."""
         if self.loop is None:
             return
         try:
-            apply()
+            apply(mpc_parameters.guidance_target(self.loop))
         except ValueError as exc:
             self.rejected[kind] += 1
             self.loop.problems.set(kind, f"{kind} rejected: {exc}")

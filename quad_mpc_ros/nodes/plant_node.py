@@ -79,7 +79,8 @@ class PlantNode(LifecycleNode):
             self.trigger_activate()
 
     def _create_entities(self) -> None:
-        self.params, self.mode, self.command_timeout = self.cfg.vehicle, self.cfg.mode, self.cfg.command_timeout
+        self.params, self.mode = self.cfg.vehicle, self.cfg.mode
+        self.command_timeout = self.cfg.command_timeout
         self.lockstep = Lockstep(self.cfg.lockstep)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._hover = np.array([self.params.hover_thrust, 0.0, 0.0, 0.0])
@@ -92,7 +93,8 @@ class PlantNode(LifecycleNode):
         o = common.qos_overrides()
         pub = lambda t, n, q: self.create_publisher(t, n, q, qos_overriding_options=o)  # noqa: E731
         self._odom_pub = pub(Odometry, names.ODOM, ODOM_PUB_QOS)
-        self._clock_pub = pub(Clock, names.CLOCK, 10) if self.mode == "lockstep" and self.cfg.publish_clock else None
+        lockstep_clock = self.mode == "lockstep" and self.cfg.publish_clock
+        self._clock_pub = pub(Clock, names.CLOCK, 10) if lockstep_clock else None
         self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
         self._cmd_sub = self.create_subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS,
                                                  qos_overriding_options=o)
@@ -181,7 +183,8 @@ class PlantNode(LifecycleNode):
                 self.get_logger().info(f"reached max_steps = {ls.config.max_steps}; paused until reset")
         elif ls.phase is Phase.HELD and self._held_logged != ls.k:
             self._held_logged = ls.k
-            self.get_logger().info(f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
+            self.get_logger().info(
+                f"holding step {ls.k} until odom has {ls.config.min_subscribers} subscribers")
 
     @property
     def state(self) -> np.ndarray:
@@ -240,16 +243,19 @@ class PlantNode(LifecycleNode):
             return
         u, became_stale = self._hold.current(time.monotonic())
         if became_stale:
-            self.get_logger().warn(f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
+            self.get_logger().warn(
+                f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
 
     def _publish_diagnostics(self) -> None:
         ls = self.lockstep
-        level = DiagnosticStatus.WARN if ls.timeouts or self.rejected_commands or self._hold.stale else DiagnosticStatus.OK
+        warn = ls.timeouts or self.rejected_commands or self._hold.stale
+        level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         values = {"active": self._active, "mode": self.mode, "step": ls.k, "phase": ls.phase.value,
                   "timeouts": ls.timeouts, "rejected_commands": self.rejected_commands}
-        stamp = common.ns_to_stamp(ls.stamp_ns) if self.mode == "lockstep" else self.get_clock().now().to_msg()
+        lockstep = self.mode == "lockstep"
+        stamp = common.ns_to_stamp(ls.stamp_ns) if lockstep else self.get_clock().now().to_msg()
         self._diag_pub.publish(common.diagnostic_array(
             stamp, f"{self.get_name()}: simulator", level, "active" if self._active else "inactive", values,
             self.cfg.hardware_id))
