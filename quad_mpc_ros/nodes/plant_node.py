@@ -80,7 +80,8 @@ class PlantNode(LifecycleNode):
             self.trigger_activate()
 
     def _create_entities(self) -> None:
-        self.params, self.mode, self.command_timeout = self.cfg.vehicle, self.cfg.mode, self.cfg.command_timeout
+        self.params, self.mode = self.cfg.vehicle, self.cfg.mode
+        self.command_timeout = self.cfg.command_timeout
         self.lockstep = Lockstep(self.cfg.lockstep)
         self._stepper = LockstepDriver(self.lockstep, self._graph, self._publish, self._integrate,
                                        self._start_episode, self.get_logger())
@@ -95,7 +96,8 @@ class PlantNode(LifecycleNode):
         o = common.qos_overrides()
         pub = lambda t, n, q: self.create_publisher(t, n, q, qos_overriding_options=o)  # noqa: E731
         self._odom_pub = pub(Odometry, names.ODOM, ODOM_PUB_QOS)
-        self._clock_pub = pub(Clock, names.CLOCK, 10) if self.mode == "lockstep" and self.cfg.publish_clock else None
+        lockstep_clock = self.mode == "lockstep" and self.cfg.publish_clock
+        self._clock_pub = pub(Clock, names.CLOCK, 10) if lockstep_clock else None
         self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
         self._cmd_sub = self.create_subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS,
                                                  qos_overriding_options=o)
@@ -202,13 +204,15 @@ class PlantNode(LifecycleNode):
             return
         u, became_stale = self._hold.current(time.monotonic())
         if became_stale:
-            self.get_logger().warn(f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
+            self.get_logger().warn(
+                f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
 
     def _publish_diagnostics(self) -> None:
         ls = self.lockstep
-        stamp = common.ns_to_stamp(ls.stamp_ns) if self.mode == "lockstep" else self.get_clock().now().to_msg()
+        lockstep = self.mode == "lockstep"
+        stamp = common.ns_to_stamp(ls.stamp_ns) if lockstep else self.get_clock().now().to_msg()
         self._diag_pub.publish(plant_lockstep.diagnostics(
             stamp, f"{self.get_name()}: simulator", self.cfg.hardware_id, ls, self.mode, self._active,
             self.rejected_commands, self._hold.stale))
