@@ -52,9 +52,18 @@ CONTROL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-#: QoS of monitoring topics (status, plans).
+#: QoS of monitoring topics (status, plans). Transient local: a reader that matches a moment
+#: late (a recorder whose subscription the graph already lists while DDS is still matching it)
+#: still receives the last ``depth`` messages, so a log holds them from step 0.
 MONITOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: QoS of the goal inputs (setpoint, trajectory): volatile, so any publisher matches (a
+#: transient-local reader would refuse the volatile publishers most tools create).
+INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
 )
 #: QoS of subscribers that must not lose a message of a whole lockstep episode even when their
 #: process lags behind the loop (tuner, demo monitor): a deep reader history.

@@ -51,7 +51,7 @@ from ..core.guidance import parse_setpoint
 from ..core.mpc import MpcSolution
 from ..core.trajectory import GuidanceTarget
 from . import common, mpc_messages, mpc_parameters
-from .common import COMMAND_QOS, MONITOR_QOS, ODOM_SUB_QOS
+from .common import COMMAND_QOS, INPUT_QOS, MONITOR_QOS, ODOM_SUB_QOS
 
 NODE_NAME = names.MPC_NODE
 
@@ -104,8 +104,8 @@ class MpcNode(LifecycleNode):
         self._diag_pub = pub(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)
         sub = lambda t, n, cb, q: self.create_subscription(t, n, cb, q, qos_overriding_options=o)  # noqa: E731
         subs = [sub(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS),
-                sub(PoseStamped, names.SETPOINT, self._on_setpoint, MONITOR_QOS),
-                sub(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory, MONITOR_QOS)]
+                sub(PoseStamped, names.SETPOINT, self._on_setpoint, INPUT_QOS),
+                sub(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory, INPUT_QOS)]
         steady, stale_period = common.steady_clock(), min(0.25, self.cfg.odom_timeout / 2.0)
         timers = [self.create_timer(stale_period, self._check_stale, clock=steady),
                   self.create_timer(1.0, self._publish_diagnostics, clock=steady)]
