@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """ament_python package definition for quad_mpc_ros.
 
 Runtime dependencies are pinned in requirements.txt (PyPI set-up) and declared in package.xml

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Shared helpers of the benchmarks: timing statistics, machine info, paper-scenario states.
 
 Every figure is either a distribution over many repetitions (p50 / p99 / mean, in microseconds)

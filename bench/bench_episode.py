@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark 2: the plant step and one full episode (150 steps), with a time split.
 
 - ``plant_step``: ``dynamics.step`` (RK4, 4 sub-steps), p50/p99 over many calls;

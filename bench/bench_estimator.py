@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark: offset-free tracking per step (issue 10), beside MPC.solve, side by side in one run.
 
 States along a windy, mismatched paper-scenario episode flown offset-free (paper-learned

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark: a scenario-batch evaluation on serial, process-pool and Dask executors.
 
 Side by side in one run (rounds interleaved, so load drift hits every executor alike):

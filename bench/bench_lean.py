@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark 5 (issue 12): the project against lean references of the same mathematics.
 
 Every pair is measured interleaved (alternating call by call, or run by run) in one process,

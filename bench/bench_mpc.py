@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark 1: one MPC step (N = 30) on paper-scenario states, against bare QP solvers.
 
 For the states along two paper-scenario episodes (paper-learned weights, mostly closed form;

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark: what mpc_node's optional messages cost per control step, beside the solve.
 
 Times, side by side in one run on the paper-scenario start state (N = 30), building and

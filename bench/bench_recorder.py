@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Sustained rate of ``recorder_node`` without drops (messages/s and MB/s) on this machine.
 
 Starts the recorder as a subprocess in an isolated ROS domain, publishes from this process at

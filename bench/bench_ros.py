@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark 4: the ROS lockstep loop (``plant_node`` + ``mpc_node``, separate processes).
 
 The plant (lockstep, paper start, ``max_steps`` = n, ``autostart`` false) and the MPC node

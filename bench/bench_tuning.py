@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Benchmark 3: a full FALA run (paper settings, fixed seed) to convergence.
 
 Runs :func:`quad_mpc_ros.core.tuning.run_tuning` with the default :class:`EpisodeEvaluator`

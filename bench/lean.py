@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Lean references of the MPC step and the episode (issue 12): the same mathematics as
 ``core.mpc`` / ``core.episode`` with nothing else, to measure the project's overhead against.
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Run ``plant_node`` or ``mpc_node`` unchanged, but spun by another executor (experiment of
 bench/ROS_LOOP.md; no node edits): ``python bench/ros_executor_node.py plant|mpc single|events
 [--ros-args ...]``.

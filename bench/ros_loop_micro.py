@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Where one lockstep step's CPU goes, piece by piece, in one process (bench/ROS_LOOP.md).
 
 ``python bench/ros_loop_micro.py``: builds an ``MpcNode`` (no subscriber anywhere, private

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``make bench``: run every benchmark, write ``results.json`` and ``RESULTS.md``, print the table.
 
 Usage: ``python bench/run_all.py [--quick] [--out DIR]

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """ROS 2 launch file for a real ROS installation: the same nodes as ``quad-mpc bringup``.
 
     ros2 launch quad_mpc_ros quad_mpc.launch.py [namespace:=uav1] [mode:=lockstep|realtime]

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """quad_mpc_ros: learned-weight dual-mode MPC guidance for a quadcopter (ROS 2 Jazzy).
 
 ``quad_mpc_ros.core`` is the ROS-free numerics; ``quad_mpc_ros.nodes`` are the rclpy adapters.

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The ``quad-mpc`` command: offline simulate / tune / compare / report / bench / bringup ...
 
 Each subcommand lives in its own module under ``quad_mpc_ros.commands`` and exposes

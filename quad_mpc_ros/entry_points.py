@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The console scripts' entry points: process set-up that a library import must not do.
 
 Importing ``quad_mpc_ros`` changes nothing in the process (no environment variable, no global

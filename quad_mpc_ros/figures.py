@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The figures of ``docs/`` and the numbers behind them, rebuilt by one call (``make figures``).
 
 :func:`build_figures` flies everything offline (no ROS) and writes into ``out``:

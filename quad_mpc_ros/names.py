@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The one place for the suite's ROS names: nodes, executables, topics, services (ROS-free).
 
 Topic and service names are relative (DESIGN: a namespace puts a whole vehicle under it).

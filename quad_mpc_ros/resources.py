@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Locating the package's installed files (config YAML, launch) in a ROS install or a checkout."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """ROS environment fix-ups for running from a plain virtualenv (PyPI ``ros-jazzy-*`` wheels).
 
 The wheels install the ament resource index and the interface files (``.msg``, ``.idl``,

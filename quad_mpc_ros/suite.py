@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Node processes started together and stopped together (the library behind ``quad-mpc bringup``
 and ``quad-mpc demo``).
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """What a bring-up starts: nodes, parameter files, overrides, namespace and remaps (no ROS import).
 
 The one place the node suite is configured; ``quad-mpc bringup`` (processes, :mod:`.suite`) and

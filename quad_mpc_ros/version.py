@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The package's version. ``package.xml`` is its one source (setup.py reads it too).
 
 ``package.xml`` holds it because ROS release tools (bloom, ``catkin_prepare_release``) bump it

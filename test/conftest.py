@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Shared fixtures for the quad_mpc_ros test suite."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """A Dask cluster for tests: scheduler and workers as separate processes on 127.0.0.1.
 
 Started with ``python -m distributed.cli.dask_scheduler`` / ``dask_worker`` (port 0, no

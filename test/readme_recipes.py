@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The README's recipes as data: fenced code blocks of a section, commands split like a shell.
 
 Tests run the README's commands as written (a recipe that is "tested as written"):

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Shared helpers for tests that run ROS 2 nodes (rclpy in-process and node subprocesses).
 
 Every test gets its own isolated ROS graph:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Extra helpers for the node-suite tests (plant, MPC, tuner, bring-up), on top of ros_helpers.
 
 - :func:`call`: call a service from the in-process node and spin until the answer.

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Smoke test of ``bench/run_all.py --quick``: it runs and writes well-formed results.
 
 No timing assertions (speed is reported by the benchmarks, as side-by-side ratios). The ROS

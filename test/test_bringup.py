@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc bringup`` / ``quad-mpc demo`` (separate node processes), the launch file and the
 ROS install-layout script."""
 from __future__ import annotations

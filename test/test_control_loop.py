@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.control_loop.GuidanceLoop: hold, carrot to a far goal, retries, episodes, bad odometry."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The core library must stay ROS-free: no rclpy (or other ROS) import anywhere under core/."""
 import ast
 from pathlib import Path

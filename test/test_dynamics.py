@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Nonlinear model (eqs. 3-5) against hand-derived values and integration references."""
 import math
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Entry points (quad_mpc_ros/entry_points.py): the library import has no side effect, the
 programs set single-threaded BLAS explicitly, before numpy."""
 from __future__ import annotations

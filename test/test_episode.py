@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Closed loop on the nonlinear plant from the paper's start (SPEC 7, Figs. 3 and 5)."""
 import math
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Disturbance Kalman filter (core.estimator) and steady-state targets (core.steady_state)."""
 import math
 

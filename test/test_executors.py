@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Executors (quad_mpc_ros.core.executors): every placement gives the same files, faults.
 
 Dask clusters are separate processes on 127.0.0.1 (test/dask_helpers.py), closed by fixtures.

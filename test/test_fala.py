@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Tests of quad_mpc_ros.core.fala: eqs. 13, 15-17, invariants, sampling, determinism, state."""
 from __future__ import annotations
 

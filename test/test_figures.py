@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc figures`` (quad_mpc_ros.figures): every figure the docs name is produced, the
 numbers are written, and the PNG bytes do not depend on the run."""
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Frame conversions (quad_mpc_ros.core.frames) against scipy.spatial.transform references."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mcap_io.graph_discovery: the recorder's settle gate and per-topic QoS plan (ROS-free)."""
 from __future__ import annotations
 

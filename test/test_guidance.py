@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.guidance: setpoint parsing, odometry range checks, hold / carrot targets, problems."""
 from __future__ import annotations
 

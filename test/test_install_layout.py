@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """tools/install_ros_layout.sh and the `ros2 run` stand-in: the layout `ros2 run` expects."""
 import os
 import subprocess

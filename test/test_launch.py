@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """launch/quad_mpc.launch.py passes the same nodes, parameters and remaps as ``quad-mpc bringup``.
 
 The ROS ``launch`` / ``launch_ros`` packages are not on PyPI (``pip download launch`` finds an

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Hover Jacobians against central finite differences; discretisations."""
 import numpy as np
 import pytest

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.lockstep: the plant's lockstep protocol, transition by transition."""
 from __future__ import annotations
 

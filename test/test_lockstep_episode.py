@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.lockstep_episode: the tuner's episode accounting, against the offline episode (eq. 14)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """DARE gain and terminal weight against the Riccati residual and closed-loop stability."""
 import numpy as np
 import pytest

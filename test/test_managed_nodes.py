@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mpc_node and plant_node as a vehicle's stack meets them (issue 11), as separate processes.
 
 Best-effort odometry, lifecycle transitions, hold on start, the carrot to a 60 m goal in

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """MCAP layer without ROS processes: definitions, QoS metadata, writer/reader, recovery, CLI.
 
 Independent references: the ``rosbags`` library (its own MCAP reader, CDR deserialiser and

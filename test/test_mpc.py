@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Dual-mode MPC: closed form vs an independent dynamic-programming solution, bounds, fallback."""
 import numpy as np
 import pytest

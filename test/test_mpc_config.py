@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.mpc_config: MpcOptions from mpc_node parameters (node and offline twin share it)."""
 from __future__ import annotations
 

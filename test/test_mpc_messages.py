@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """nodes.mpc_messages.publish_optional: each optional message is built and published only when
 its publish_* flag is set and its topic has a subscriber (fake publishers, a real MPC step)."""
 from __future__ import annotations

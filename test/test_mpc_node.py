@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mpc_node (mpc_guidance) as a separate process: closed loop with plant_node, live weights, bad input.
 
 - The lockstep closed loop (plant_node + mpc_node, in a namespace) reaches the target and its

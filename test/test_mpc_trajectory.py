@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mpc_node with trajectories and offset-free tracking (issue 10), as separate processes.
 
 - A circle sent on ``trajectory`` flies in lockstep exactly as the offline ``run_episode`` with

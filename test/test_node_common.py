@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """nodes.common: try_shutdown (the race between the node's shutdown and rclpy's signal handler),
 the executor choice and the reused Odometry (no ROS graph needed)."""
 from __future__ import annotations

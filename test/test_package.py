@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Release metadata: declared dependencies vs imports, one version, licence, maintainer, URLs.
 
 The dependency check scans the imports of ``quad_mpc_ros/``, ``launch/`` and ``test/`` (AST,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """nodes.plant_lockstep: the plant's lockstep glue driven without a ROS graph (fake publish,
 integrate and logger), and its diagnostics array."""
 from __future__ import annotations

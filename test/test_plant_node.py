@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """plant_node (quad_plant) as a separate process: lockstep stepping, reset, bad commands, realtime.
 
 The test process plays the controller: it answers each odometry message with a wrench, and the

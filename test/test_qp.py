@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """QP back-ends (core/qp.py): constrained answers checked for optimality.
 
 Independent references: the KKT conditions (multipliers recovered by non-negative least squares,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The README as a manual: its sections, its files, and the real-vehicle recipe run as written.
 
 ``test_vehicle_recipe_flies_as_written`` runs the ``mpc_node`` command of "Flying your own

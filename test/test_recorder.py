@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``recorder_node`` as a subprocess: round trip of the suite's message types, QoS matching,
 topic selection from a parameter file, clean close on SIGINT / SIGTERM, recovery after SIGKILL.
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mcap_io.recording: receive/publish times and the recorder's stop-on-disk-error sink (ROS-free)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Reference over the horizon (core.reference): validation, sampling of timed point lists."""
 import math
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``replay_node`` as a subprocess: every message in order, remapping, topic selection,
 ``/clock`` from the log, looping, and clean errors for bad inputs.
 

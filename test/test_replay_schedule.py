@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mcap_io.replay_schedule: what the replay publishes where, when, and when it starts (ROS-free)."""
 from __future__ import annotations
 

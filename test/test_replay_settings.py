@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """mcap_io.replay_settings: the replay's parameters and command line (ROS-free)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The MPC node flown by replayed odometry alone: no simulator, the path a real vehicle takes.
 
 A log holds the odometry of an offline paper episode (as ``plant_node`` publishes it);

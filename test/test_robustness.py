@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Robustness metrics (quad_mpc_ros.core.robustness) and the ``quad-mpc robustness`` command."""
 from __future__ import annotations
 

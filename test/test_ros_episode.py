@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """nodes.ros_episode helpers without a ROS graph: how a tuning run ended (run_outcome) and the
 fleet's end-of-run line; core.tuning.checkpoint_iterations."""
 from __future__ import annotations

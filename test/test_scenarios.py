@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Scenario suite (quad_mpc_ros.core.scenarios): generator, plant-only effects, suites, tuning."""
 from __future__ import annotations
 

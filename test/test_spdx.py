@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Every source file carries the SPDX licence line (tools/add_spdx_headers.py puts it there)."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Release tooling: tools/override_pins.py (make test-noble) and the matplotlib-compat box plot."""
 from __future__ import annotations
 

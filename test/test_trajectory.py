@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """core.trajectory: the guidance's target source for setpoints and trajectories (issue 10)."""
 from __future__ import annotations
 

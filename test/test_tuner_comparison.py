@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Tuners at equal budgets (quad_mpc_ros.core.tuner_comparison) and the ``quad-mpc tuners`` command."""
 from __future__ import annotations
 

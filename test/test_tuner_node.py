@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """tuner_node (fala_tuner) with plant_node and mpc_node as separate processes.
 
 A short tuning run through ROS writes the same files as ``quad-mpc tune`` and, lockstep being

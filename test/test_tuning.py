@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Tests of the tuning loop (quad_mpc_ros.core.tuning) and the tune / compare commands."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Full FALA runs on real paper episodes, to convergence (slow: `make test-slow`)."""
 import pytest
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Named weight sets and their ROS parameter-file form."""
 import numpy as np
 import pytest

@@ -1,4 +1,6 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Put an SPDX licence line and a copyright line at the top of every source file.
 
     # SPDX-License-Identifier: Apache-2.0

@@ -1,4 +1,6 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 # colcon build and colcon test of this package in a throw-away workspace, as a ROS user would:
 #   WS/src/quad_mpc_ros   copy of the checkout (tracked and untracked, not ignored, files)
 #   WS/venv               colcon (PyPI: colcon-common-extensions) + requirements*.txt, marked

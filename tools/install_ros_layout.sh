@@ -1,4 +1,6 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 # Give a pip (editable) install the layout `ros2 run` / ament_index expect, inside PREFIX:
 #   PREFIX/lib/quad_mpc_ros/<node>            -> PREFIX/bin/<node>   (console scripts)
 #   PREFIX/share/ament_index/resource_index/packages/quad_mpc_ros   (package marker)

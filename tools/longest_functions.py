@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """List the longest functions (lines from ``def`` to the last line of the body) in Python files.
 
 Usage: ``python tools/longest_functions.py [--top N] [PATH ...]`` (default: ``quad_mpc_ros``).

@@ -1,4 +1,6 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Print requirement files with some pins replaced by those of a constraints file.
 
 Usage: tools/override_pins.py CONSTRAINTS REQUIREMENTS... > combined.txt

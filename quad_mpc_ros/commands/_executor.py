@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The ``--executor SPEC`` option shared by ``tune``, ``tuners`` and ``robustness``."""
 from __future__ import annotations
 

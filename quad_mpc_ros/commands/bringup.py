@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc bringup``: start the ROS node suite as separate processes, wait, stop them cleanly.
 
 Example::

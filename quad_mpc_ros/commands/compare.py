@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc compare``: fly the paper scenario with several weight sets (paper Section 5.2).
 
 Example::

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc demo``: fly the paper scenario through the ROS nodes in lockstep; log, plot, summarise.
 
 Example::

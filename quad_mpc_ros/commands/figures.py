@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc figures``: rebuild the figures of ``docs/`` and their numbers (``make figures``).
 
 Example::

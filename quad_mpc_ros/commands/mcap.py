@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc mcap``: inspect and repair MCAP logs (no ROS needed).
 
 - ``quad-mpc mcap info FILE``: profile, completeness, time span, and per topic the type,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc report LOG.mcap --out DIR``: the paper's figures and a summary from a log, no ROS.
 
 Reads (by topic-name suffix, so a namespaced vehicle works; ``--namespace`` picks one):

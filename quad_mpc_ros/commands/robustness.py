@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc robustness``: how weight sets hold up over a scenario suite (held-out by default).
 
 Example::

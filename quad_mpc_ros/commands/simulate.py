@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc simulate``: fly the paper scenario offline and write summary.json and plots."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc tune``: learn the MPC's Q/R weights offline with FALA (paper Section 4, SPEC 8).
 
 Example::

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad-mpc tuners``: compare weight tuners at equal budgets (FALA, random, CMA-ES, TPE).
 
 Example::

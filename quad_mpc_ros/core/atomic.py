@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Crash-safe file writes: what was written stays readable after a kill (SIGKILL included)."""
 from __future__ import annotations
 

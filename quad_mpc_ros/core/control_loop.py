@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """One control step of the guidance, message-free (ROS-free; ``mpc_node`` is its adapter).
 
 :class:`GuidanceLoop` turns (state, stamp) into a command with the protocol rules the node

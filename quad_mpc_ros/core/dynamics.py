@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Nonlinear quadcopter model (paper eqs. 3-5, SPEC sections 1 and 3).
 
 State ``x`` (12,), SI units: [x, y, z, phi, theta, psi, xd, yd, zd, phid, thetad, psid]

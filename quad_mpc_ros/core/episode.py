@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Receding-horizon closed loop on the nonlinear plant and the episode cost (SPEC 7, eq. 14).
 
 One episode: start in hover at ``x0``, plan with the MPC every T, apply U_0 to the nonlinear plant

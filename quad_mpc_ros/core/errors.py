@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Domain exceptions of the ROS-free core (``quad_mpc_ros.core``).
 
 Every exception derives from :class:`QuadMpcError`; those raised for bad arguments also derive

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Disturbance estimate for offset-free tracking (SPEC 11): a Kalman filter on the hover model
 augmented with a constant-in-expectation world-frame force d (N).
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Where tuning work runs: one ``concurrent.futures.Executor`` per executor spec.
 
 :func:`open_executor` turns a spec into a context-managed :class:`~concurrent.futures.Executor`:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Finite action-set learning automata (FALA) for the MPC weights (paper Section 4, SPEC 8).
 
 One automaton per diagonal weight: 12 for Q_i (state order of SPEC 1) and 4 for R_i, Nr = 16.

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Frame conversions between the model state and REP-147 odometry (ROS-free, SPEC 1).
 
 The model state (``dynamics``) holds ZYX Euler angles eta = (phi, theta, psi) and their *rates*

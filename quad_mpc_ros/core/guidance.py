@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """What the guidance flies to, and which inputs it accepts (ROS-free; used by ``mpc_node``).
 
 - :func:`check_odometry`: range checks on a decoded odometry state (bad ones get the hover

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Hover linearisation and discretisation of the quadcopter model (paper eq. 7, SPEC 4).
 
 Jacobians Ac = df/dX, Bc = df/dU at hover (angles and rates zero, yaw ``psi_e``, U = [m g, 0, 0, 0]).

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The lockstep protocol of the plant as a state machine (ROS-free; used by ``plant_node``).
 
 The plant is the time source: step k has the stamp k*dt exactly. It offers step k (publishes

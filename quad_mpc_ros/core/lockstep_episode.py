@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """One lockstep episode seen through its odometry stream: eq. 14, divergence, missed steps.
 
 What the ROS tuner (``tuner_node``) needs to turn the plant's ``odom`` messages into the same

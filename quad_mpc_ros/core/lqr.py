@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Stabilising LQR law and terminal weight from the discrete algebraic Riccati equation (Section 6)."""
 from __future__ import annotations
 

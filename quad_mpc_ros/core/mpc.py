@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Dual-mode MPC: perturbations on a stabilising LQR law, condensed QP (paper eqs. 8-12, SPEC 5).
 
 Coordinates are errors to the target: dX = X - X_target (position, wrapped yaw), dU = U - Ue,

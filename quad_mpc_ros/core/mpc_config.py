@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """MPC options from the ``mpc_node`` parameters (ROS-free): one mapping for node and offline twin.
 
 The node (``nodes/mpc_parameters``) and anything that must fly the same MPC offline (the demo's

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Vehicle parameters and limits: the Quanser QBall 2 table (paper Table 1, SPEC section 2).
 
 This module is the one place the table lives; everything else takes a :class:`QuadParams`.

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """QP solver back-ends for the MPC: minimise 1/2 z'Hz + q'z subject to lo <= A z <= hi.
 
 Each back-end is set up once with H and A (which depend only on the weights) and then solved

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """A reference over the MPC horizon (SPEC 11): positions and yaw per predicted step, with
 optional velocity and acceleration feed-forward.
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Robustness of weight sets over a scenario set: cost, success, angles, violations, fallbacks.
 
 Per episode (:func:`episode_metrics`), on the *true* plant states:

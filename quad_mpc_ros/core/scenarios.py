@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Scenario suite: starts, fixed or moving targets, wind, model mismatch and sensor noise.
 
 The paper learns and evaluates on one scenario (hover start, fixed target, exact model). A

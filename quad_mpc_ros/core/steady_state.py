@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Steady-state targets and reference feed-forward for offset-free tracking (SPEC 11).
 
 At hover with heading psi the translational rows of the continuous hover model read

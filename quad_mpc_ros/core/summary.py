@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Scalar summary of an episode, as written to ``summary.json`` by the commands."""
 from __future__ import annotations
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Tracking error and the episode cost (eq. 14), and episode boundaries in a message stream.
 
 The one place where eq. 14 is computed: the offline episode (:mod:`.episode`), the ROS tuner,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Weight tuners compared at equal episode budgets: FALA, random search, CMA-ES, TPE.
 
 Every tuner has the same interface: ``tuner(evaluate, budget, seed) -> TunerResult``, where

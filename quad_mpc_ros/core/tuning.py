@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The FALA weight-tuning loop (SPEC 8), ROS-free, checkpointed and exactly resumable.
 
 One iteration: the automata sample weights (q, r), ``evaluate(q, r) -> float`` returns the episode

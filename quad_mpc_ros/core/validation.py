@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Argument checks shared by the core: integers, finite floats and finite arrays.
 
 One helper per idiom, so every public function rejects the same bad inputs in the same words

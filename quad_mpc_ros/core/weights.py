@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Named MPC weight sets (SPEC section 9) and their YAML (ROS parameter file) form.
 
 A weight set is the diagonal of Q_i (12 entries, state order of SPEC 1) and of R_i (4 entries).

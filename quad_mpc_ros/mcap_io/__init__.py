@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """MCAP logging in the rosbag2 conventions: definitions, writer, reader, recovery.
 
 ROS-free (no rclpy import at module level): ``quad-mpc report`` and ``quad-mpc mcap`` use it

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Full concatenated message definitions (rosbag2 / MCAP ``ros2msg`` schema text).
 
 An MCAP schema for a ROS 2 type carries the type's own ``.msg`` text followed by the text of

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Domain exceptions of the MCAP logging package (``quad_mpc_ros.mcap_io``).
 
 Every exception derives from :class:`McapIoError`, itself a

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """One flight (episode) of a recorded MCAP log as arrays: positions, targets, stage cost, g_0,
 FALA probabilities (no ROS; the library behind ``quad-mpc report``).
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The recorder's decisions on the ROS graph: when to start subscribing, and with which QoS.
 
 - :class:`GraphSettler`: at start, subscribe to nothing until the selected publishers seen in

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """QoS profiles as stored in rosbag2 MCAP channel metadata (``offered_qos_profiles``).
 
 The value is a YAML list with one mapping per publisher, keys as rosbag2 writes them:

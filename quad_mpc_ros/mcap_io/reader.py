@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Reading rosbag2-style MCAP logs: topics, raw messages, decoded messages; truncation-aware.
 
 Two ways to decode a message:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The recorder's validated parameters and its default output file name.
 
 No rclpy import: the node reads its ROS parameters into a mapping and builds

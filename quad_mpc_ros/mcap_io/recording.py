@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The recorder's write side: received messages into the MCAP writer, stopping cleanly on a
 disk error.
 

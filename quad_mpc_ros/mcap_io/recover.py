@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Rewrite a truncated MCAP log (recorder killed: no summary, no footer) into a valid one.
 
 Every record read whole and valid is kept: schemas, channels, metadata, attachments and the

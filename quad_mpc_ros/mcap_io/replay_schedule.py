@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The replay's plan and timing: which recorded topics go out where, with which QoS, when
 each message is due, and when to start (waiting for subscribers).
 

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The replay's validated parameters and its command line (``replay_node LOG.mcap --rate R``).
 
 No rclpy import: :func:`cli_values` returns plain values that the node turns into parameter

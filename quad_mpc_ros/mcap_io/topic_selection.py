@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Which topics the recorder records and the replay replays: names, patterns, hidden topics.
 
 ``topics`` (empty: all) selects, ``exclude`` removes; both hold absolute names or ``fnmatch``

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """rosbag2-convention MCAP writer for raw (already CDR-serialised) ROS 2 messages.
 
 Layout, as rosbag2's MCAP storage plugin: header profile ``ros2``; one schema per type named

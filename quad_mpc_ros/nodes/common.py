@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Shared helpers of the rclpy nodes: the ``main`` pattern, message conversions, parameters.
 
 - :func:`run_node`: the Jazzy ``main`` pattern. ``rclpy.init`` installs the SIGINT and SIGTERM

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The tuner's monitoring messages: ``fala/episode`` and ``fala/probabilities`` (std_msgs only).
 
 ``fala/episode``: Float64MultiArray, 1-D, one per iteration, the fields named (comma-separated)

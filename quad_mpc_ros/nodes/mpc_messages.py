@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Messages of ``mpc_node`` (mpc_guidance): plan, markers, disturbance and status, built from a
 core step; and the decoding of ``trajectory`` messages (:func:`trajectory_points`).
 

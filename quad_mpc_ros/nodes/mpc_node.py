@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``mpc_guidance`` (executable ``mpc_node``): the dual-mode MPC as a managed (lifecycle) node.
 
 Lifecycle (``change_state`` / ``get_state``): configure validates the parameters, builds the MPC

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Parameters of ``mpc_node`` (mpc_guidance): declaration, checks, and the guidance they build.
 
 Float parameters are statically typed and take integers (:func:`common.declare`). The read-only

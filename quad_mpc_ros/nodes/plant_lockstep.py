@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The plant node's lockstep glue and diagnostics (used by ``plant_node``).
 
 :class:`LockstepDriver` carries out what :class:`~quad_mpc_ros.core.lockstep.Lockstep` decides:

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``quad_plant`` (executable ``plant_node``): the nonlinear quadcopter plant as a managed node.
 
 Topics (relative, so a namespace moves a vehicle; QoS overrides enabled, see

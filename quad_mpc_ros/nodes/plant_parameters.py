@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Parameters of ``plant_node`` (quad_plant): declaration and checks (read once at start).
 
 ``initial_position`` / ``initial_yaw`` stay live (used by ``reset``, see :func:`initial_pose`).

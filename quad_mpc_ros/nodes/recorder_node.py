@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``mcap_recorder`` node (executable ``recorder_node``): every topic, raw, into one MCAP file.
 
 Discovers topics every ``discovery_period`` s and subscribes raw (CDR bytes stored as received,

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``mcap_replay`` node (executable ``replay_node``): republish an MCAP log on its topics.
 
 Publishes each recorded message's raw CDR bytes unchanged, in log-time order, the recorded

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """One tuning episode flown through ROS: the tuner's evaluator ``(q, r) -> cost`` (eq. 14).
 
 :class:`RosEpisodeEvaluator` is the ROS counterpart of ``core.tuning.EpisodeEvaluator``: it sets

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Blocking service calls from a worker thread while the node spins elsewhere (tuner_node).
 
 :func:`call` waits for the service, sends the request and waits for the answer, all within one

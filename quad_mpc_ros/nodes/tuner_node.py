@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """``fala_tuner`` node (executable ``tuner_node``): FALA weight tuning with episodes flown through ROS.
 
 The loop is the ROS-free :func:`quad_mpc_ros.core.tuning.run_tuning` (the one ``quad-mpc tune``

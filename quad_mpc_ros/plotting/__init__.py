@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The package's plots, one home (matplotlib on the Agg backend, imported on first use).
 
 - :mod:`.backend`: ``pyplot()``, ``save()``, ``labelled_boxplot()`` (shared set-up).

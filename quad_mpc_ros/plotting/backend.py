@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """matplotlib set-up shared by the plots: the Agg backend, saving, a version-proof box plot."""
 from __future__ import annotations
 

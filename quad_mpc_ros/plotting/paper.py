@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """The paper's figures (Figs. 2-6) as PNG files, from plain arrays (no ROS, no episode objects).
 
 The same functions serve ``quad-mpc simulate`` (arrays from an EpisodeResult) and

@@ -1,3 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
 """Plots of a FALA tuning run (paper Fig. 2, cost per iteration) from its output files.
 
 Inputs are the files written by :func:`quad_mpc_ros.core.tuning.run_tuning`; the drawing is
