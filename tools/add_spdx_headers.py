@@ -41,6 +41,12 @@ def _skipped_dir(name: str) -> bool:
 def _candidate_paths(root: Path) -> list[Path]:
     """Files git would commit under ``root``; every file outside skipped folders otherwise."""
     try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=root,
+                             capture_output=True, check=True).stdout.decode().strip()
+        # a copy of the checkout inside another repository's ignored folder (the colcon
+        # workspace of `make test-colcon`) is not that repository's: walk it instead
+        if Path(top).resolve() != Path(root).resolve():
+            raise subprocess.CalledProcessError(1, "git rev-parse")
         out = subprocess.run(
             ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
             cwd=root, capture_output=True, check=True,
