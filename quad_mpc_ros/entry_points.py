@@ -11,11 +11,17 @@ state). What the programs want is done here, explicitly, by each entry point bef
   (bench: episode 3.3x, MPC set-up 7.9x). :func:`single_thread_blas` sets
   ``OPENBLAS_NUM_THREADS=1`` unless the user chose a value (``setdefault``); it takes effect only
   in a process that has not imported numpy yet, and is inherited by the processes it starts.
+- **Fast DDS profile.** :func:`default_fastdds_profile` points ``FASTRTPS_DEFAULT_PROFILES_FILE``
+  (Fast DDS 2.x) and ``FASTDDS_DEFAULT_PROFILES_FILE`` (3.x) at the package's
+  ``config/fastdds.xml`` unless the user set either: service servers then wait up to 5 s, not
+  0.1 s, for a new client's response reader, so an answer to a call made right after discovery
+  is not dropped (the file explains it). Read when the process creates its first participant.
 
 ``setup.py`` points the ``quad-mpc`` command and the node executables (``ros2 run quad_mpc_ros
-<exe>``) at the functions below; :func:`quad_mpc_ros.suite.child_env` applies the same default to
-the nodes bring-up starts as ``python -m``. A library user who wants the single-thread default
-calls :func:`single_thread_blas` (or exports the variable) before importing numpy.
+<exe>``) at the functions below; :func:`quad_mpc_ros.suite.child_env` applies the same defaults to
+the nodes bring-up starts as ``python -m``. A library user who wants them calls
+:func:`single_thread_blas` before importing numpy and :func:`default_fastdds_profile` before
+``rclpy.init`` (or exports the variables).
 """
 from __future__ import annotations
 
@@ -25,6 +31,9 @@ from collections.abc import MutableMapping
 
 BLAS_THREADS_VARIABLE = "OPENBLAS_NUM_THREADS"
 DEFAULT_BLAS_THREADS = "1"  # measured: see the module docstring
+#: The variables Fast DDS reads its XML profile from: 2.x (ROS 2 Jazzy's), 3.x.
+FASTDDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+FASTDDS_PROFILE_FILE = "fastdds.xml"  # in the package's config/
 
 
 def single_thread_blas(environ: MutableMapping[str, str] | None = None) -> MutableMapping[str, str]:
@@ -35,9 +44,28 @@ def single_thread_blas(environ: MutableMapping[str, str] | None = None) -> Mutab
     return env
 
 
+def default_fastdds_profile(environ: MutableMapping[str, str] | None = None) -> MutableMapping[str, str]:
+    """Point :data:`FASTDDS_PROFILE_VARIABLES` in ``environ`` (default ``os.environ``) at the
+    package's ``config/fastdds.xml`` unless either is set; returns ``environ``. Raises nothing
+    (an install without the config files leaves the variables unset)."""
+    from .resources import config_path
+
+    env = os.environ if environ is None else environ
+    if any(env.get(name) for name in FASTDDS_PROFILE_VARIABLES):
+        return env
+    try:
+        path = str(config_path(FASTDDS_PROFILE_FILE))
+    except FileNotFoundError:
+        return env
+    for name in FASTDDS_PROFILE_VARIABLES:
+        env[name] = path
+    return env
+
+
 def _run(module: str) -> int:
     """The process set-up above, then ``module.main()`` (its exit status)."""
     single_thread_blas()
+    default_fastdds_profile()
     return importlib.import_module(module).main()
 
 

@@ -176,15 +176,16 @@ class StopFlag:
 
 def child_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for node processes: ``AMENT_PREFIX_PATH`` covering this prefix, unbuffered,
-    single-threaded BLAS unless set (:func:`quad_mpc_ros.entry_points.single_thread_blas`: the
-    nodes run as ``python -m``, not through their entry points)."""
-    from .entry_points import single_thread_blas
+    single-threaded BLAS and the package's Fast DDS profile unless set (quad_mpc_ros.entry_points:
+    the nodes run as ``python -m``, not through their entry points)."""
+    from .entry_points import default_fastdds_profile, single_thread_blas
     from .ros_env import ensure_ament_prefix_path
 
     env = dict(os.environ if base is None else base)
     ensure_ament_prefix_path(environ=env)
     env.setdefault("PYTHONUNBUFFERED", "1")
     single_thread_blas(env)
+    default_fastdds_profile(env)
     return env
 
 

@@ -8,10 +8,11 @@ Every test gets its own isolated ROS graph:
   parallel processes — other pytest runs on the same machine included — never share a domain;
   ids stay within 1..101, the range Fast DDS supports;
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so nothing leaves the machine;
-- a Fast DDS default profile (``FASTRTPS_DEFAULT_PROFILES_FILE``, unless one is set already)
-  with 30 initial participant announcements 0.1 s apart (instead of 5) and a 0.5 s periodic
-  announcement (instead of 3 s): with the defaults, a process starting next to another was
-  found at random after 0.4 s or only at the next periodic announcement, 3.3 s later; and
+- the package's Fast DDS profile, config/fastdds.xml (``FASTRTPS_DEFAULT_PROFILES_FILE``,
+  unless one is set already; the nodes' own default too) with 30 initial participant
+  announcements 0.1 s apart (instead of 5) and a 0.5 s periodic announcement (instead of
+  3 s): with the defaults, a process starting next to another was found at random after
+  0.4 s or only at the next periodic announcement, 3.3 s later; and
   a 0.1 s writer heartbeat (instead of 3 s), so ``wait_for_all_acked`` returns promptly;
   and service servers that wait up to 5 s (instead of 0.1 s) for the client's response reader
   to be matched before they answer. Discovery runs in each process: a client sees the server
@@ -47,7 +48,6 @@ rclpy context is private to the test and has no signal handlers.
 from __future__ import annotations
 
 import fcntl
-import hashlib
 import itertools
 import os
 import shutil
@@ -62,65 +62,18 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 
 import pytest
 
+from quad_mpc_ros.entry_points import default_fastdds_profile
 from quad_mpc_ros.suite import param_literal as _param_literal
 
 DOMAIN_MIN, DOMAIN_MAX = 1, 101
 LOCK_DIR = Path(tempfile.gettempdir()) / "quad_mpc_ros_ros_domains"
-FASTDDS_PROFILE_ENVS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")  # 2.x, 3.x
-FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="quad_mpc_ros_tests" is_default_profile="true">
-    <rtps>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements>
-            <count>30</count>
-            <period><nanosec>100000000</nanosec></period>
-          </initialAnnouncements>
-          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
-    </rtps>
-  </participant>
-  <data_writer profile_name="quad_mpc_ros_tests_writer" is_default_profile="true">
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
-  <data_writer profile_name="service">
-    <qos>
-      <reliability>
-        <kind>RELIABLE</kind>
-        <max_blocking_time><sec>5</sec><nanosec>0</nanosec></max_blocking_time>
-      </reliability>
-    </qos>
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
-</profiles>
-"""
 _counter = itertools.count()
 
 
-def fastdds_profile() -> Path:
-    """Path of the test Fast DDS profile (written once, atomically, under the lock dir; the
-    name carries a hash of the text, so checkouts with another profile never overwrite it)."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    digest = hashlib.sha256(FASTDDS_PROFILE.encode()).hexdigest()[:12]
-    path = LOCK_DIR / f"fastdds_test_profile-{digest}.xml"
-    if not path.is_file() or path.read_text() != FASTDDS_PROFILE:
-        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(FASTDDS_PROFILE)
-        os.replace(tmp, path)
-    return path
-
-
 def set_fastdds_profile(env) -> None:
-    """Point ``env`` (a dict or ``os.environ``) at the test profile unless it names one."""
-    if not any(env.get(name) for name in FASTDDS_PROFILE_ENVS):
-        for name in FASTDDS_PROFILE_ENVS:
-            env[name] = str(fastdds_profile())
+    """Point ``env`` (a dict or ``os.environ``) at the package's ``config/fastdds.xml`` unless
+    it names a profile (the nodes' own default, quad_mpc_ros.entry_points)."""
+    default_fastdds_profile(env)
 
 
 def ament_env(base: Mapping[str, str] | None = None) -> dict[str, str]:

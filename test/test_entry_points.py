@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 # Copyright 2026 The quad_mpc_ros Authors
 """Entry points (quad_mpc_ros/entry_points.py): the library import has no side effect, the
-programs set single-threaded BLAS explicitly, before numpy."""
+programs set single-threaded BLAS explicitly, before numpy, and the package's Fast DDS profile."""
 from __future__ import annotations
 
 import ast
@@ -9,6 +9,7 @@ import importlib
 import os
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from quad_mpc_ros import entry_points
@@ -28,7 +29,8 @@ def _console_scripts() -> dict[str, str]:
 
 
 def _python(code: str, **env: str) -> str:
-    base = {k: v for k, v in os.environ.items() if k != entry_points.BLAS_THREADS_VARIABLE}
+    unset = (entry_points.BLAS_THREADS_VARIABLE, *entry_points.FASTDDS_PROFILE_VARIABLES)
+    base = {k: v for k, v in os.environ.items() if k not in unset}
     base["PYTHONPATH"] = os.pathsep.join([str(ROOT), base.get("PYTHONPATH", "")])
     res = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True,
                          text=True, timeout=120, check=True)
@@ -36,9 +38,10 @@ def _python(code: str, **env: str) -> str:
 
 
 def test_importing_the_library_leaves_the_environment_alone():
+    unset_names = (entry_points.BLAS_THREADS_VARIABLE, *entry_points.FASTDDS_PROFILE_VARIABLES)
     code = ("import os; import quad_mpc_ros, quad_mpc_ros.core.control.mpc, quad_mpc_ros.suite; "
-            f"print(os.environ.get({entry_points.BLAS_THREADS_VARIABLE!r}, 'unset'))")
-    assert _python(code) == "unset"
+            f"print(*(os.environ.get(v, 'unset') for v in {unset_names!r}))")
+    assert _python(code) == " ".join(["unset"] * len(unset_names))
 
 
 def test_single_thread_blas_is_a_default_the_user_can_override():
@@ -48,6 +51,39 @@ def test_single_thread_blas_is_a_default_the_user_can_override():
     env = {"OPENBLAS_NUM_THREADS": "4"}
     entry_points.single_thread_blas(env)
     assert env == {"OPENBLAS_NUM_THREADS": "4"}
+
+
+def test_fastdds_profile_is_the_shipped_file_unless_the_user_names_one():
+    env: dict[str, str] = {}
+    assert entry_points.default_fastdds_profile(env) is env
+    assert set(env) == set(entry_points.FASTDDS_PROFILE_VARIABLES)
+    path = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    assert path.name == entry_points.FASTDDS_PROFILE_FILE and path.is_file()
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(path)
+    for name in entry_points.FASTDDS_PROFILE_VARIABLES:  # either one set: the user's choice stands
+        mine = {name: "/etc/my_profile.xml"}
+        assert entry_points.default_fastdds_profile(dict(mine)) == mine
+
+
+def test_shipped_fastdds_profile_keeps_service_answers_for_new_clients():
+    ns = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(ROOT / "config" / entry_points.FASTDDS_PROFILE_FILE).getroot()
+    service = root.find("p:data_writer[@profile_name='service']", ns)
+    assert service is not None, "rmw_fastrtps reads the service servers' writer QoS from 'service'"
+    blocking = service.find("p:qos/p:reliability/p:max_blocking_time", ns)
+    assert int(blocking.find("p:sec", ns).text) >= 5  # the default, 0.1 s, dropped answers
+    participant = root.find("p:participant", ns)
+    assert participant.get("is_default_profile") == "true"
+
+
+def test_child_env_of_bring_up_carries_the_profile():
+    from quad_mpc_ros.suite import child_env
+
+    base = {k: v for k, v in os.environ.items() if k not in entry_points.FASTDDS_PROFILE_VARIABLES}
+    env = child_env(base)
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).name == entry_points.FASTDDS_PROFILE_FILE
+    mine = child_env({**base, "FASTRTPS_DEFAULT_PROFILES_FILE": "/x.xml"})
+    assert mine["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/x.xml"
 
 
 def test_an_entry_point_sets_blas_before_numpy_is_loaded():
