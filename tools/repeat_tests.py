@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SUMMARY = re.compile(r"=+ (.*) in ([0-9.]+)s")
+SUMMARY = re.compile(r"([0-9]+ (?:passed|failed|error).*) in ([0-9.]+)s")
 
 
 def _burn(stop: multiprocessing.Event) -> None:

@@ -44,15 +44,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import rclpy
 import yaml
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -62,6 +59,7 @@ from quad_mpc_ros import names
 from quad_mpc_ros.core.control.lockstep import Action, CommandHold, Lockstep, LockstepConfig, Phase, Verdict
 from quad_mpc_ros.core.control.weights import parameter_key
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+from quad_mpc_ros.nodes.process import NodeProgram, run_node
 from quad_mpc_ros.sim import rotorpy_plant as rp
 
 NODE_NAME = "rotorpy_plant"
@@ -304,24 +302,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.mpc_params:
         sys.stdout.write(mpc_parameter_file(args.mpc_params, args.dt, args.horizon))
         return 0
-    rclpy.init(args=argv)
-    node, code = None, 0
-    try:
-        node = RotorPyDriver()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ImportError) as exc:
-        get_logger(NODE_NAME).fatal(f"invalid configuration: {exc}")
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+    # nodes.process: SIGINT / SIGTERM end the loop between callbacks, never inside one (with
+    # rclpy's own handlers the context could shut down under a running wrench callback)
+    return run_node(NodeProgram(RotorPyDriver, NODE_NAME, startup_errors=(ValueError, ImportError),
+                                executor="single"), argv)
 
 
 if __name__ == "__main__":

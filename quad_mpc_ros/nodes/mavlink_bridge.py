@@ -25,16 +25,13 @@ Parameters: ``connection`` (udpin:127.0.0.1:14540: loopback only), ``signing_key
 """
 from __future__ import annotations
 
-import contextlib
 import sys
 import time
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import QuaternionStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -45,6 +42,7 @@ from ..core.model.params import QuadParams
 from ..flight import mavlink_codec as codec
 from ..flight.mavlink_link import MavlinkLink, signing_key
 from .cli_help import exit_on_help, usage_from_doc
+from .process import NodeProgram, ProcessHooks, run_node
 
 NODE_NAME = "mavlink_bridge"
 DEFAULTS: dict[str, Any] = {
@@ -55,7 +53,7 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-class MavlinkBridge(Node):
+class MavlinkBridge(ProcessHooks, Node):
     """See the module docstring. Raises QuadMpcError (ConfigError / LinkError) from the
     constructor for bad parameters or a link that gives no heartbeat."""
 
@@ -87,6 +85,10 @@ class MavlinkBridge(Node):
         self.create_timer(1.0, self._heartbeat)
         self.get_logger().info(f"MAVLink link up on {self.link.connection} "
                                f"({'signed' if self.link.signed else 'UNSIGNED'})")
+
+    def close(self) -> None:
+        """Close the MAVLink connection (nodes.process calls it before destroying the node)."""
+        self.link.close()
 
     # -- guidance -> command ---------------------------------------------------------------
     def _on_attitude(self, msg: QuaternionStamped) -> None:
@@ -205,22 +207,12 @@ class MavlinkBridge(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the bridge; bad parameters or no heartbeat: one error line, exit code 1."""
+    """Run the bridge until SIGINT / SIGTERM (nodes.process); bad parameters or no heartbeat:
+    one error line, exit code 1."""
     exit_on_help(args, usage_from_doc(NODE_NAME, __doc__))
-    rclpy.init(args=args)
-    try:
-        try:
-            node = MavlinkBridge()
-        except (QuadMpcError, ValueError) as exc:
-            print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
-            return 1
-        with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
-            rclpy.spin(node)
-        node.link.close()
-        node.destroy_node()
-        return 0
-    finally:
-        rclpy.try_shutdown()
+    return run_node(NodeProgram(MavlinkBridge, NODE_NAME, startup_errors=(QuadMpcError, ValueError),
+                                error_line=lambda exc: f"error: {exc}", fatal=False, executor="single"),
+                    args)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ DO_SET_MODE OFFBOARD. Field conversions: quad_mpc_ros/flight/px4_fields.py.
 """
 from __future__ import annotations
 
-import contextlib
 import importlib
 import sys
 import time
@@ -166,28 +165,18 @@ def _build_node(px4: Any):  # the node class needs px4_msgs, imported late
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the bridge; px4_msgs missing or bad parameters: one error line, exit code 1."""
+    """Run the bridge until SIGINT / SIGTERM (nodes.process); px4_msgs missing or bad
+    parameters: one error line, exit code 1."""
     exit_on_help(args, usage_from_doc(NODE_NAME, __doc__))
     px4 = load_px4_msgs()
     if px4 is None:
         print(f"[{NODE_NAME}] error: {MISSING}", file=sys.stderr, flush=True)
         return 1
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from .process import NodeProgram, run_node  # rclpy: only once px4_msgs is there
 
-    rclpy.init(args=args)
-    try:
-        try:
-            node = _build_node(px4)()
-        except (QuadMpcError, ValueError) as exc:
-            print(f"[{NODE_NAME}] error: {exc}", file=sys.stderr, flush=True)
-            return 1
-        with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
-            rclpy.spin(node)
-        node.destroy_node()
-        return 0
-    finally:
-        rclpy.try_shutdown()
+    return run_node(NodeProgram(_build_node(px4), NODE_NAME, startup_errors=(QuadMpcError, ValueError),
+                                error_line=lambda exc: f"error: {exc}", fatal=False, executor="single"),
+                    args)
 
 
 if __name__ == "__main__":
