@@ -462,3 +462,39 @@ def test_plant_options_reject_bad_values():
             PlantOptions(**kw)
     with pytest.raises(ValueError):
         RotorGeometry(((1, 0), (2, 0), (-1, 0), (-2, 0)), (1, -1, 1, -1))  # no roll arm: singular
+
+
+def test_advance_over_any_interval(params, rng, paper_start):
+    """``Plant.advance``: an interval of dt is ``step`` bit for bit; another interval h is
+    ceil(h / (dt/substeps)) equal RK4 sub-steps (``dynamics.step`` with that count); a chain of
+    irregular intervals agrees with a fine reference (scipy) over the same total time."""
+    u = np.array([params.hover_thrust + 0.4, 0.01, -0.02, 0.003])
+    a, b = Plant(params, x0=paper_start), Plant(params, x0=paper_start)
+    for _ in range(5):
+        assert np.array(a.advance(u, params.dt)).tobytes() == np.array(b.step(u)).tobytes()
+    for h, n in ((0.004, 1), (0.03, 2), (0.025, 1), (0.26, 11)):
+        x0 = a.state
+        assert a.advance(u, h) == step(x0, u, params, h, n).tolist()
+    hs = rng.uniform(0.005, 0.05, 40)
+    plant = Plant(params, x0=paper_start)
+    for h in hs:
+        plant.advance(u, float(h))
+    ref = solve_ivp(lambda t, x: state_derivative(x, u, params), (0.0, float(hs.sum())), paper_start,
+                    rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(plant.state, ref.y[:, -1], atol=1e-7)
+    for bad in (0.0, -0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match="interval"):
+            plant.advance(u, bad)
+
+
+def test_advance_with_motor_lag_matches_steps_of_the_same_length():
+    """With actuator dynamics the interval path integrates the same model: advance(h) twice is
+    step() twice for a plant whose dt is h."""
+    p = NO_DRAG
+    opts = PlantOptions(motor_tau=0.05)
+    u = np.array([p.m * p.g + 1.0, 0.0, 0.0, 0.0])
+    a, b = Plant(p, 0.1, 4, options=opts), Plant(p, 0.02, 1, options=opts)
+    a.advance(u, 0.02)
+    b.step(u)
+    assert a.floats == b.floats
+    np.testing.assert_array_equal(a.rotor_thrusts, b.rotor_thrusts)

@@ -28,10 +28,21 @@ retried ``max_retries`` times, then the last valid command is held. ``max_steps`
 after that step; ``min_subscribers`` holds each step until ``odom`` has that many subscribers.
 ``realtime``: a steady timer integrates the latest valid command (older than ``command_timeout``:
 hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected and counted.
+With ``odom_rate`` 0 (default) the timer ticks every ``dt`` and each tick integrates one ``dt``.
+With ``odom_rate`` > 0 the samples follow a core.model.sampling schedule (``odom_jitter``,
+``odom_dropout``, ``odom_gap`` at ``odom_gap_at`` s, ``odom_seed``; docs/maths.md §11.4): each
+tick integrates the *measured* node-clock interval since the previous sample (``Plant.advance``,
+sub-steps no longer than dt / ``substeps``) with the held command and stamps the sample with
+its node-clock time, so a late tick is a longer interval, never a wrong stamp; a lost sample is
+integrated but not published. **Choice:** the timer is re-armed per sample (period set to the
+schedule's next interval, then reset from the tick), not a fast base timer polled for the next
+sample time: one wake-up per sample, and the schedule's intervals are met to the executor's
+latency, which the measured interval absorbs. Reset or activation restarts the schedule.
 
 Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
 ``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
-``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``, ``wind_force``
+``max_retries``, ``max_steps``, ``autostart``, ``min_subscribers``, ``publish_clock``, ``odom_*``,
+``wind_force``
 (constant world-frame force, N, added to ``plant.wind_force``), ``world_frame`` (world), ``body_frame``,
 ``hardware_id``, ``vehicle.*``, ``limits.*`` and the plant fidelity of a vehicle file (core.model.vehicle:
 ``rotor.*``, ``motor.*``, ``envelope.*``, ``plant.*``, ``sensor.*``; unset: the paper's plant), so one
@@ -60,6 +71,7 @@ from .. import names
 from ..core.control.lockstep import CommandHold, Lockstep
 from ..core.experiments.episode import hover_state
 from ..core.model.dynamics import Plant
+from ..core.model.sampling import SampleSchedule
 from . import conversions, plant_lockstep, plant_parameters
 from .diagnostics import Liveness
 from .lifecycle import ManagedEntities, publish_live
@@ -130,8 +142,10 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._cmd_sub = e.subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS)
         if self.mode == "lockstep":
             e.timer(min(0.05, self.command_timeout / 2.0), self._stepper.tick)
-        else:
+        elif self.cfg.sampling is None:
             e.timer(self.params.dt, self._on_realtime_tick)
+        else:  # re-armed per sample by _arm_sample
+            self._sample_timer = e.timer(self.cfg.sampling.period, self._on_sample_tick)
         e.timer(1.0, self._publish_diagnostics, live=False)  # it reports the liveness
 
     def _is_configured(self) -> bool:
@@ -187,8 +201,12 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self.lockstep.reset()
         if self.mode == "lockstep":
             self._stepper.offer()
-        else:
-            self._publish(self.get_clock().now().to_msg())
+            return
+        now = self.get_clock().now()
+        self._publish(now.to_msg())
+        if self.cfg.sampling is not None:  # sample 0 of a new schedule
+            self._schedule, self._sample_ns = SampleSchedule(self.cfg.sampling), now.nanoseconds
+            self._arm_sample()
 
     def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
@@ -206,7 +224,10 @@ class PlantNode(ProcessHooks, LifecycleNode):
         return self._plant.state
 
     def _integrate(self, u: np.ndarray) -> None:
-        s = self._plant.step(u, self._wind)
+        self._check_finite(self._plant.step(u, self._wind))
+
+    def _check_finite(self, s: list[float]) -> None:
+        """Log once (per episode) that the state ``s`` (12 floats) became non-finite."""
         finite = math.isfinite(sum(s)) or all(math.isfinite(v) for v in s)  # scalar check
         if not finite and not self._diverged_logged:
             self.get_logger().error("state became non-finite (diverging controller?); call reset")
@@ -233,6 +254,31 @@ class PlantNode(ProcessHooks, LifecycleNode):
                 f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
+
+    def _arm_sample(self) -> None:
+        """Draw the next sample of the schedule; the timer fires after its interval."""
+        interval, self._sample_published = self._schedule.next()
+        self._sample_timer.timer_period_ns = max(1, round(interval * 1e9))
+        self._sample_timer.reset()  # next call: now + the new period
+
+    def _on_sample_tick(self) -> None:
+        """A sample of the odometry schedule: integrate the measured interval, publish it
+        unless the schedule loses it, arm the next one."""
+        if not self._is_active():
+            return
+        now = self.get_clock().now()
+        u, became_stale = self._hold.current(time.monotonic())
+        if became_stale:
+            self.get_logger().warn(
+                f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
+        interval = (now.nanoseconds - self._sample_ns) * 1e-9
+        if interval > 0.0:  # a clock that stepped back: no time passed for the plant
+            self._sample_ns = now.nanoseconds
+            s = self._plant.advance(u, interval, self._wind)
+            self._check_finite(s)
+        if self._sample_published:
+            self._publish(now.to_msg())
+        self._arm_sample()
 
     def _publish_diagnostics(self) -> None:
         if not self._is_configured():  # an event still queued when cleanup destroyed the timer

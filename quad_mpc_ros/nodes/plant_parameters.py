@@ -10,6 +10,13 @@ the one list) without a default, so a vehicle file's ``/**:`` section configures
 configures ``mpc_node``; the keys given, with the model (``vehicle.*``, ``dt``, ``limits.*``),
 are checked and turned into :class:`PlantOptions` by core.model.vehicle, exactly as the offline
 commands read the file. None given: the paper's plant, bit for bit.
+
+Odometry rate (:func:`sampling`, ``realtime`` only): ``odom_rate`` (Hz, 0 = one sample per
+``dt``, the timer of the fixed step), ``odom_jitter``, ``odom_dropout``, ``odom_gap`` /
+``odom_gap_at`` and ``odom_seed`` make a core.model.sampling schedule. **Choice:** set in
+``lockstep`` mode (whose protocol is one message per ``dt``) they are rejected, not ignored, as
+are a jitter, drop-out or gap without an ``odom_rate``: a test that thinks it injects
+imperfections must not silently fly a clean stream.
 """
 from __future__ import annotations
 
@@ -24,7 +31,9 @@ from rclpy.parameter import Parameter
 from ..core.experiments.episode import PAPER_START
 from ..core.control.lockstep import LockstepConfig
 from ..core.model.fidelity import PlantOptions
+from ..core.errors import ConfigError, ValidationError
 from ..core.model.params import QuadParams
+from ..core.model.sampling import MAX_DROPOUT, MAX_JITTER, SamplingSpec
 from ..core.model.vehicle import KEYS, model_parameters, vehicle_from_parameters
 from .conversions import seconds_to_ns
 from .parameters import NodeParameters, as_choice, as_float, as_float_list, as_int
@@ -52,6 +61,7 @@ class PlantConfig:
     hardware_id: str
     wind_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     options: PlantOptions = field(default_factory=PlantOptions)  # the paper's plant
+    sampling: SamplingSpec | None = None  # realtime odometry schedule; None: one sample per dt
 
 
 def declare(params: NodeParameters) -> PlantConfig:
@@ -81,7 +91,48 @@ def declare(params: NodeParameters) -> PlantConfig:
                            "vehicle (N), e.g. wind; not known to the MPC"), "wind_force", (3,))
     return PlantConfig(vehicle, mode, substeps, timeout, lockstep, clock, world, body,
                        hw or node.get_namespace().strip("/") or node.get_name(), tuple(wind.tolist()),
-                       options)
+                       options, sampling(params, mode))
+
+
+#: (name, default, description) of the odometry-schedule parameters, in SamplingSpec's order.
+SAMPLING_PARAMETERS = (
+    ("odom_rate", 0.0, "realtime: odometry rate (Hz); 0 = one sample per dt"),
+    ("odom_jitter", 0.0, f"realtime: relative jitter of the sampling intervals, [0, {MAX_JITTER}]"),
+    ("odom_dropout", 0.0, f"realtime: probability a sample is not published, [0, {MAX_DROPOUT}]"),
+    ("odom_gap", 0.0, "realtime: s without published odometry (0 = none)"),
+    ("odom_gap_at", 0.0, "realtime: start of odom_gap (s after the episode start)"),
+    ("odom_seed", 0, "realtime: seed of the jitter and drop-out draws"))
+
+
+def sampling(params: NodeParameters, mode: str) -> SamplingSpec | None:
+    """Declare the odometry-schedule parameters (:data:`SAMPLING_PARAMETERS`); the schedule,
+    or None for one sample per dt (``odom_rate`` 0). Raises ConfigError naming the parameter
+    (lockstep with any of them set: module docstring)."""
+    values: dict[str, float] = {}
+    seed = 0
+    for name, default, doc in SAMPLING_PARAMETERS:
+        value = params.declare(name, default, doc)
+        if isinstance(default, int):
+            seed = as_int(value, name, 0)
+        else:
+            values[name] = as_float(value, name, non_negative=True)
+    for name, top in (("odom_jitter", MAX_JITTER), ("odom_dropout", MAX_DROPOUT)):
+        if values[name] > top:
+            raise ConfigError(f"parameter '{name}' must be in [0, {top}], got {values[name]}")
+    rate = values.pop("odom_rate")
+    set_ = [name for name, v in values.items() if v != 0.0]
+    if mode == "lockstep" and (rate > 0.0 or set_):
+        raise ConfigError(f"parameter '{'odom_rate' if rate > 0.0 else set_[0]}' applies to "
+                          "realtime mode only (lockstep publishes one message per dt)")
+    if rate == 0.0:
+        if set_:
+            raise ConfigError(f"parameter '{set_[0]}' needs odom_rate > 0")
+        return None
+    try:
+        return SamplingSpec(rate, values["odom_jitter"], values["odom_dropout"], values["odom_gap"],
+                            values["odom_gap_at"], seed)
+    except ValidationError as exc:  # every bound is checked above; kept as a ConfigError anyway
+        raise ConfigError(f"odometry schedule (parameters odom_*): {exc}") from None
 
 
 def plant_options(params: NodeParameters, vehicle: QuadParams) -> PlantOptions:
@@ -123,4 +174,11 @@ def describe(cfg: PlantConfig, position: np.ndarray, yaw: float) -> str:
             f"{cfg.substeps} RK4 sub-steps, "
             f"start {position.tolist()} "
             f"yaw {yaw}, command timeout {cfg.command_timeout} s"
-            + (f", {ls.max_retries} retries, max_steps {ls.max_steps}" if cfg.mode == "lockstep" else ""))
+            + (f", {ls.max_retries} retries, max_steps {ls.max_steps}" if cfg.mode == "lockstep" else "")
+            + (_describe_sampling(cfg.sampling) if cfg.sampling is not None else ""))
+
+
+def _describe_sampling(s: SamplingSpec) -> str:
+    """The odometry schedule in words (for :func:`describe`)."""
+    return (f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out {s.dropout:g}"
+            + (f", a {s.gap:g} s gap at {s.gap_at:g} s" if s.gap > 0.0 else "") + f", seed {s.seed})")

@@ -21,11 +21,11 @@ from ..control.control_loop import GuidanceLoop
 from ..control.guidance import SetpointTarget
 from ..control.mpc import MPC, MpcOptions
 from ..control.weights import PAPER_LEARNED, WeightSet
-from ..errors import ValidationError
 from ..infra.validation import finite_float
 from ..model import frames
 from ..model.dynamics import step
 from ..model.params import QuadParams
+from ..model.sampling import SamplingSpec, schedule_times
 from .episode import hover_state
 
 #: Rates (Hz) the goals are measured at.
@@ -50,26 +50,19 @@ class StreamSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        finite_float(self.rate, "rate", strictly_positive=True)
-        for name in ("jitter", "dropout"):
-            if not 0.0 <= finite_float(getattr(self, name), name) <= 0.9:
-                raise ValidationError(f"{name} must be in [0, 0.9], got {getattr(self, name)}")
-        finite_float(self.gap, "gap", minimum=0.0)
+        self.sampling()  # rate, jitter, dropout and gap checked where they are defined
         finite_float(self.duration, "duration", strictly_positive=True)
+
+    def sampling(self) -> SamplingSpec:
+        """The stream's sampling schedule (core.model.sampling). Raises ValidationError."""
+        return SamplingSpec(self.rate, self.jitter, self.dropout, self.gap, self.gap_at, self.seed)
 
     def stamps(self) -> np.ndarray:
         """The stream's message times (s, increasing, first 0): jittered intervals, lost
-        messages removed, the gap cut out."""
-        rng = np.random.default_rng(self.seed)
-        h = 1.0 / self.rate
-        n = int(math.ceil(self.duration * self.rate * 1.6)) + 2
-        times = np.concatenate([[0.0], np.cumsum(h * (1.0 + rng.uniform(-self.jitter, self.jitter, n)))])
-        times = times[times <= self.duration]
-        keep = rng.uniform(size=len(times)) >= self.dropout
-        keep[0] = True
-        if self.gap > 0.0:
-            keep &= ~((times > self.gap_at) & (times < self.gap_at + self.gap))
-        return times[keep]
+        messages removed, the gap cut out (core.model.sampling, the realtime plant node's
+        schedule; one block of draws sized to cover the flight)."""
+        block = int(math.ceil(self.duration * self.rate * 1.6)) + 2
+        return schedule_times(self.sampling(), self.duration, block)
 
 
 @dataclass(frozen=True)

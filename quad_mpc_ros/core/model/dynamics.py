@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from ..errors import ValidationError
+from ..infra.validation import finite_float
 from .fidelity import Actuators, Observer, PlantOptions, fidelity_rk4
 from .params import QuadParams
 
@@ -196,6 +197,20 @@ class Plant:
         as 12 floats (also kept in :attr:`floats`). f_ext: world force (N); v_wind: air
         velocity (m/s, world frame; the drag acts on the airspeed), both held over the step and
         added to the options' constant wind. Raises ValidationError on a bad shape."""
+        return self._integrate(u, f_ext, v_wind, self._h, self.substeps)
+
+    def advance(self, u, interval: float, f_ext: np.ndarray | tuple[float, ...] | None = None,
+                v_wind: np.ndarray | tuple[float, ...] | None = None) -> list[float]:
+        """Advance by ``interval`` s (> 0, any length) with u held, in RK4 sub-steps no longer
+        than those of :meth:`step` (dt / substeps): ceil(interval / (dt / substeps)) equal ones.
+        Arguments and result as :meth:`step`; the sensor's delay line gets one entry (its
+        delay counts calls). Raises ValidationError on a bad shape or interval."""
+        h = finite_float(interval, "interval", strictly_positive=True)
+        n = max(1, math.ceil(h / self._h - 1e-9))  # an interval of dt: the substeps of step
+        return self._integrate(u, f_ext, v_wind, h / n, n)
+
+    def _integrate(self, u, f_ext, v_wind, h: float, n: int) -> list[float]:
+        """``n`` RK4 sub-steps of ``h`` s with u held (arguments as :meth:`step`)."""
         if isinstance(u, np.ndarray):
             if u.shape != (N_INPUT,):
                 raise ValidationError(f"u must have shape (4,), got {u.shape}")
@@ -204,12 +219,12 @@ class Plant:
             raise ValidationError(f"u must have 4 entries, got {len(u)}")
         fe = (0.0, 0.0, 0.0) if f_ext is None else _force(f_ext)
         if self._act is None and v_wind is None:
-            self.floats = _rk4(self.floats, u, self.params, fe, self._h, self.substeps)
+            self.floats = _rk4(self.floats, u, self.params, fe, h, n)
         else:
             if self._act is None:  # a wind velocity only: actuators ideal (no lag, no limits)
                 self._act = Actuators(self.params, self.options)
             vw = _force(v_wind, "v_wind must be a finite (3,) air velocity in m/s")
-            self.floats = fidelity_rk4(self.floats, u, self._act, self._h, self.substeps, fe, vw)
+            self.floats = fidelity_rk4(self.floats, u, self._act, h, n, fe, vw)
         if self._observer is not None:
             self._observer.push(self.floats)
         return self.floats

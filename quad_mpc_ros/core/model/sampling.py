@@ -1,0 +1,112 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
+"""When an odometry stream's samples are taken and which ones are lost (docs/maths.md §11.4).
+
+The one source of truth for imperfect odometry streams: ``plant_node`` in ``realtime`` mode
+(parameters ``odom_rate``, ``odom_jitter``, ``odom_dropout``, ``odom_gap``, ``odom_seed``) and
+the in-process flights of core.experiments.odometry_rates (``StreamSpec.stamps``) draw their
+samples from :class:`SampleSchedule`.
+
+Sample 0 is taken at t = 0 and always published. Sample i >= 1 follows sample i - 1 after
+``h_i = (1 + e_i) / rate`` with e_i uniform in [-jitter, jitter]: jitter is irregular
+*sampling* (the stamp is the sample's true time), not a wrong stamp. It is lost (taken, not
+published: the vehicle flies on) when a uniform draw in [0, 1) is below ``dropout``, or when its
+schedule time lies strictly inside the gap (``gap_at``, ``gap_at + gap``). The draws come from
+one numpy Generator seeded by ``seed``, in blocks of ``block`` samples: ``block`` jitter draws,
+then ``block`` loss draws (sample i uses jitter draw i - 1 and loss draw i).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..infra.validation import finite_float, integer
+
+#: Largest relative jitter and loss probability (a stream of intervals near zero, or of lost
+#: messages only, is not a stream).
+MAX_JITTER = 0.9
+MAX_DROPOUT = 0.9
+#: Samples drawn per refill of a long-running schedule (the node's).
+DEFAULT_BLOCK = 1024
+
+
+@dataclass(frozen=True)
+class SamplingSpec:
+    """A sampling schedule: ``rate`` (Hz, > 0), ``jitter`` (relative, [0, 0.9]: intervals
+    uniform in [1 - jitter, 1 + jitter] / rate), ``dropout`` (probability a sample is lost,
+    [0, 0.9]), ``gap`` (s without published samples, 0 = none) starting at ``gap_at`` (s of
+    schedule time), ``seed`` (int). Raises ValidationError on a bad value."""
+
+    rate: float
+    jitter: float = 0.0
+    dropout: float = 0.0
+    gap: float = 0.0
+    gap_at: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        finite_float(self.rate, "rate", strictly_positive=True)
+        for name, top in (("jitter", MAX_JITTER), ("dropout", MAX_DROPOUT)):
+            value = finite_float(getattr(self, name), name)
+            if not 0.0 <= value <= top:
+                raise ValidationError(f"{name} must be in [0, {top}], got {value}")
+        finite_float(self.gap, "gap", minimum=0.0)
+        finite_float(self.gap_at, "gap_at", minimum=0.0)
+        integer(self.seed, "seed", 0)
+
+    @property
+    def period(self) -> float:
+        """Nominal interval 1 / rate (s)."""
+        return 1.0 / self.rate
+
+
+class SampleSchedule:
+    """The samples after sample 0 of ``spec``, one per :meth:`next` (module docstring).
+
+    ``block``: samples drawn per refill (> 0); the sequence depends on it only through the
+    order of the draws (a schedule is reproducible for a given spec and block).
+    """
+
+    def __init__(self, spec: SamplingSpec, block: int = DEFAULT_BLOCK) -> None:
+        self.spec = spec
+        self._block = integer(block, "block", 1)
+        self._rng = np.random.default_rng(spec.seed)
+        self._intervals = np.empty(0)
+        self._loss = np.empty(0)
+        self.index = 0  # of the last sample returned (0: only sample 0 so far)
+        self.time = 0.0  # its schedule time (s)
+
+    def _refill(self) -> None:
+        """Draw one more block: the jitter draws first, then the loss draws."""
+        s = self.spec
+        h = 1.0 / s.rate
+        more = h * (1.0 + self._rng.uniform(-s.jitter, s.jitter, self._block))
+        self._intervals = np.concatenate([self._intervals, more])
+        self._loss = np.concatenate([self._loss, self._rng.uniform(size=self._block)])
+
+    def next(self) -> tuple[float, bool]:
+        """Advance to the next sample: (interval since the previous sample (s), published).
+        Updates :attr:`index` and :attr:`time` (the sample's schedule time, s)."""
+        i = self.index + 1
+        while i >= len(self._loss):
+            self._refill()
+        h = float(self._intervals[i - 1])
+        self.index, self.time = i, self.time + h
+        s = self.spec
+        in_gap = s.gap > 0.0 and s.gap_at < self.time < s.gap_at + s.gap
+        return h, bool(self._loss[i] >= s.dropout) and not in_gap
+
+
+def schedule_times(spec: SamplingSpec, duration: float, block: int = DEFAULT_BLOCK) -> np.ndarray:
+    """The published samples' schedule times (s, increasing, first 0) up to ``duration`` (s).
+    Raises ValidationError on a bad duration."""
+    finite_float(duration, "duration", strictly_positive=True)
+    schedule, times = SampleSchedule(spec, block), [0.0]
+    while True:
+        _, published = schedule.next()
+        if schedule.time > duration:
+            return np.array(times)
+        if published:
+            times.append(schedule.time)

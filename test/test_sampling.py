@@ -1,0 +1,91 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
+"""Odometry sampling schedules (core/model/sampling.py): intervals, losses, gap, seeds."""
+import numpy as np
+import pytest
+
+from quad_mpc_ros.core.errors import ValidationError
+from quad_mpc_ros.core.model.sampling import SampleSchedule, SamplingSpec, schedule_times
+
+
+def _draw(spec: SamplingSpec, n: int, block: int = 1024) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(intervals, published, schedule times) of the first n samples after sample 0."""
+    sched = SampleSchedule(spec, block)
+    out = [(*sched.next(), sched.time) for _ in range(n)]
+    h, pub, t = zip(*out, strict=True)
+    return np.array(h), np.array(pub), np.array(t)
+
+
+def test_clean_schedule_is_the_nominal_rate():
+    h, pub, t = _draw(SamplingSpec(50.0), 500)
+    assert np.all(h == 0.02) and pub.all()
+    np.testing.assert_allclose(t, 0.02 * np.arange(1, 501), rtol=1e-12)
+
+
+def test_jitter_is_uniform_within_its_bounds():
+    """Intervals in [(1 - j), (1 + j)] / rate with the mean and standard deviation of a
+    uniform distribution (j / (rate sqrt 3)), across many refills."""
+    rate, j, n = 100.0, 0.5, 20000
+    h, _, _ = _draw(SamplingSpec(rate, jitter=j, seed=4), n, block=97)
+    assert h.min() >= (1 - j) / rate and h.max() <= (1 + j) / rate
+    # mean: standard error j / (rate sqrt(3 n)) ~ 2e-5 s, 5 of them allowed
+    assert abs(h.mean() - 1 / rate) < 5 * j / (rate * np.sqrt(3 * n))
+    assert h.std() == pytest.approx(j / (rate * np.sqrt(3)), rel=0.03)
+    assert h.min() < 0.52 / rate and h.max() > 1.48 / rate  # the whole range is used
+
+
+def test_dropout_fraction_and_no_double_counting():
+    n, p = 20000, 0.1
+    h, pub, _ = _draw(SamplingSpec(50.0, dropout=p, seed=7), n)
+    lost = 1.0 - pub.mean()
+    assert abs(lost - p) < 5 * np.sqrt(p * (1 - p) / n)  # binomial: 5 standard errors
+    assert np.all(h == 0.02)  # a lost sample is still taken: the next interval is the usual one
+
+
+def test_gap_removes_exactly_the_samples_inside_it():
+    spec = SamplingSpec(50.0, gap=0.5, gap_at=2.0)
+    _, pub, t = _draw(spec, 300)
+    inside = (t > 2.0) & (t < 2.5)
+    assert inside.sum() >= 23 and not pub[inside].any() and pub[~inside].all()
+    times = schedule_times(spec, 6.0)
+    assert np.diff(times).max() == pytest.approx(0.52, abs=0.021) and times[0] == 0.0
+
+
+def test_same_seed_same_schedule_other_seed_another():
+    spec = SamplingSpec(50.0, jitter=0.5, dropout=0.1, seed=11)
+    a, b = _draw(spec, 3000, block=64), _draw(spec, 3000, block=64)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    c = _draw(SamplingSpec(50.0, jitter=0.5, dropout=0.1, seed=12), 3000, block=64)
+    assert not np.array_equal(a[0], c[0]) and not np.array_equal(a[1], c[1])
+
+
+def test_draw_order_is_the_documented_one():
+    """Per block: the jitter draws, then the loss draws; sample i uses jitter draw i - 1 and
+    loss draw i (checked against numpy's Generator used directly)."""
+    spec, block = SamplingSpec(20.0, jitter=0.3, dropout=0.2, seed=5), 50
+    rng = np.random.default_rng(5)
+    jit, loss = [], []
+    for _ in range(3):
+        jit.append(rng.uniform(-0.3, 0.3, block))
+        loss.append(rng.uniform(size=block))
+    jit_all, loss_all = np.concatenate(jit), np.concatenate(loss)
+    h, pub, _ = _draw(spec, 140, block)
+    np.testing.assert_array_equal(h, 0.05 * (1.0 + jit_all[:140]))
+    np.testing.assert_array_equal(pub, loss_all[1:141] >= 0.2)
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"rate": 0.0}, {"rate": -1.0}, {"rate": float("nan")}, {"rate": 10.0, "jitter": 0.95},
+    {"rate": 10.0, "jitter": -0.1}, {"rate": 10.0, "dropout": 1.0}, {"rate": 10.0, "gap": -1.0},
+    {"rate": 10.0, "gap_at": -1.0}, {"rate": 10.0, "seed": -3}, {"rate": 10.0, "seed": 1.5}])
+def test_bad_specs_raise(kwargs):
+    with pytest.raises(ValidationError):
+        SamplingSpec(**kwargs)
+
+
+def test_bad_block_and_duration_raise():
+    with pytest.raises(ValidationError):
+        SampleSchedule(SamplingSpec(10.0), block=0)
+    with pytest.raises(ValidationError):
+        schedule_times(SamplingSpec(10.0), 0.0)
