@@ -205,6 +205,57 @@ def test_realtime_stale_command_falls_back_to_hover(ros):
     assert all(b < a for a, b in zip(zd, zd[1:], strict=False)), zd  # decelerating: hover thrust, drag only
 
 
+def test_realtime_odom_rate_with_jitter_and_dropout_flies_with_the_mpc(ros):
+    """plant_node realtime at odom_rate 50 Hz, +-50 % jitter, 10 % drop-out, with mpc_node
+    offset-free on the node clock: odometry comes at about 45 Hz (50 less the lost tenth;
+    generous bounds for a loaded machine), its intervals vary (stamps are the sample times),
+    every command is finite and the vehicle reaches a setpoint 0.5 m away."""
+    start, goal = [0.0, 0.0, 1.0], [0.5, 0.0, 1.0, 0.0]
+    plant = ros.start_node("plant_node", params={
+        "mode": "realtime", "odom_rate": 50.0, "odom_jitter": 0.5, "odom_dropout": 0.1, "odom_seed": 3,
+        "initial_position": start})
+    mpc = ros.start_node("mpc_node", params={"use_sim_time": False, "offset_free": True, "target": goal,
+                                             "publish_path": False, "publish_markers": False})
+    node = ros.node("probe")
+    odom = Collector(node, Odometry, "odom")
+    cmd = Collector(node, WrenchStamped, "cmd/wrench")
+    ros.spin_until(lambda: odom.connected() and cmd.connected(), 30, "plant and mpc connected",
+                   outputs(plant, mpc))
+    plant.wait_output("odometry at 50 Hz (jitter 0.5, drop-out 0.1, seed 3)")
+
+    def reached(c: Collector) -> bool:
+        return len(c.messages) > 150 and bool(
+            np.linalg.norm(conversions.odometry_to_state(c.messages[-1])[0:3] - goal[0:3]) < 0.1)
+
+    odom.wait(ros, reached, 25, "the setpoint reached", outputs(plant, mpc))
+    stamps = np.array(sorted(conversions.stamp_to_ns(m.header.stamp) for m in odom.messages)) * 1e-9
+    h = np.diff(stamps)
+    rate = len(h) / (stamps[-1] - stamps[0])
+    print(f"odometry: {len(stamps)} messages at {rate:.1f} Hz, intervals {h.min():.4f}..{h.max():.4f} s")
+    assert 25.0 < rate < 60.0
+    assert h.min() > 0.0 and h.std() > 0.2 * h.mean()  # jitter and drop-out: far from a steady 20 ms
+    assert h.min() < 0.017 and h.max() > 0.035
+    u = np.array([conversions.wrench_to_u(m, P.l) for m in cmd.messages])
+    assert len(u) > 100 and np.all(np.isfinite(u))
+    assert plant.running() and mpc.running()
+
+
+@pytest.mark.parametrize("params, text", [
+    ({"odom_rate": 50.0}, "'odom_rate' applies to realtime mode only"),
+    ({"mode": "realtime", "odom_jitter": 0.5}, "'odom_jitter' needs odom_rate > 0"),
+    ({"mode": "realtime", "odom_rate": 50.0, "odom_dropout": 0.95}, "'odom_dropout' must be in [0, 0.9]"),
+    ({"mode": "realtime", "odom_rate": -5.0}, "'odom_rate' must be >= 0"),
+])
+def test_bad_odometry_schedules_exit_nonzero(ros, params, text):
+    argv = node_command("plant_node") + ["--ros-args"]
+    for name, value in params.items():
+        argv += ["-p", f"{name}:={_param_literal(value)}"]
+    res = ros.run(argv, timeout=60)
+    out = res.stdout + res.stderr
+    assert res.returncode == 1, out
+    assert "invalid configuration" in out and text in out
+
+
 def test_unknown_executor_exits_nonzero(ros):
     ros.env[process.EXECUTOR_ENV] = "bogus"
     res = ros.run(node_command("plant_node"), timeout=60)
