@@ -35,9 +35,11 @@ tick integrates the *measured* node-clock interval since the previous sample (``
 sub-steps no longer than dt / ``substeps``) with the held command and stamps the sample with
 its node-clock time, so a late tick is a longer interval, never a wrong stamp; a lost sample is
 integrated but not published. **Choice:** the timer is re-armed per sample (period set to the
-schedule's next interval, then reset from the tick), not a fast base timer polled for the next
-sample time: one wake-up per sample, and the schedule's intervals are met to the executor's
-latency, which the measured interval absorbs. Reset or activation restarts the schedule.
+time left to the next sample's schedule time, then reset from the tick), not a fast base timer
+polled for the next sample time: one wake-up per sample; the executor's latency moves a sample
+a little late (the measured intervals absorb it: that one longer, the next shorter) without
+slowing the stream. Reset or
+activation restarts the schedule.
 
 Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
 ``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
@@ -205,8 +207,9 @@ class PlantNode(ProcessHooks, LifecycleNode):
         now = self.get_clock().now()
         self._publish(now.to_msg())
         if self.cfg.sampling is not None:  # sample 0 of a new schedule
-            self._schedule, self._sample_ns = SampleSchedule(self.cfg.sampling), now.nanoseconds
-            self._arm_sample()
+            self._schedule = SampleSchedule(self.cfg.sampling)
+            self._sample_ns = self._schedule_t0_ns = now.nanoseconds
+            self._arm_sample(now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
@@ -255,10 +258,16 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
 
-    def _arm_sample(self) -> None:
-        """Draw the next sample of the schedule; the timer fires after its interval."""
-        interval, self._sample_published = self._schedule.next()
-        self._sample_timer.timer_period_ns = max(1, round(interval * 1e9))
+    def _arm_sample(self, now_ns: int) -> None:
+        """Draw the next sample of the schedule; the timer fires at its schedule time (from
+        the episode start), so the executor's latency does not slow the stream down. A sample
+        already due fires at once and the schedule's clock moves on to now: a stall is never
+        caught up by a burst."""
+        _, self._sample_published = self._schedule.next()
+        wait = self._schedule_t0_ns + round(self._schedule.time * 1e9) - now_ns
+        if wait < 0:
+            self._schedule_t0_ns -= wait
+        self._sample_timer.timer_period_ns = max(1, wait)
         self._sample_timer.reset()  # next call: now + the new period
 
     def _on_sample_tick(self) -> None:
@@ -278,7 +287,7 @@ class PlantNode(ProcessHooks, LifecycleNode):
             self._check_finite(s)
         if self._sample_published:
             self._publish(now.to_msg())
-        self._arm_sample()
+        self._arm_sample(now.nanoseconds)
 
     def _publish_diagnostics(self) -> None:
         if not self._is_configured():  # an event still queued when cleanup destroyed the timer

@@ -1,0 +1,233 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
+"""Realtime ROS flights at odometry rates (docs/maths.md §11.4): ``plant_node`` in ``realtime``
+mode publishing odometry at ``odom_rate`` (with jitter, drop-out or a gap) and ``mpc_node``
+offset-free answering every message, as two processes on a private ROS graph (own
+``ROS_DOMAIN_ID``, localhost discovery), on the node (wall) clock.
+
+Per case: ``mpc_node`` (paper-learned weights, dt = 0.1 s, offset-free, target: hover at the
+origin) starts first; then the plant, hovering at the origin with a constant 1 N wind force
+along x it does not tell the MPC. After ``--settle`` s (d̂ found, the vehicle back at the origin)
+this process publishes a setpoint 1 m along x and records ``--seconds`` s: final error (distance
+to the setpoint at the end), max tilt after the step, d̂ against the wind (|d̂ − F| / |F|), the
+odometry rate achieved and the fraction of its messages answered by a command. The gap case
+starts its 0.5 s gap 8 s after the step (in the plant's schedule time).
+
+Run: ``python bench/bench_realtime_rates.py [--quick] [--cases 10,50] [--json out.json]``;
+prints a markdown table (each row against the 10 Hz = 1/dt row of the same run).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from bench_ros import _domain  # noqa: E402  (the bench folder's shared helpers)
+
+WIND = (1.0, 0.0, 0.0)
+GOAL = (1.0, 0.0, 0.0)
+GAP_AFTER_STEP = 8.0
+
+
+@dataclass(frozen=True)
+class Case:
+    """One flight: its name and the plant's odometry parameters (plant_node's ``odom_*``)."""
+
+    name: str
+    plant: dict = field(default_factory=dict)
+
+
+CASES = {
+    "dt": Case("1/dt ticks (odom_rate 0)", {}),
+    "10": Case("10 Hz", {"odom_rate": 10.0}),
+    "50": Case("50 Hz", {"odom_rate": 50.0}),
+    "100": Case("100 Hz", {"odom_rate": 100.0}),
+    "250": Case("250 Hz", {"odom_rate": 250.0}),
+    "jitter": Case("50 Hz, jitter ±50 %", {"odom_rate": 50.0, "odom_jitter": 0.5, "odom_seed": 1}),
+    "dropout": Case("50 Hz, 10 % drop-out", {"odom_rate": 50.0, "odom_dropout": 0.1, "odom_seed": 2}),
+    "gap": Case("50 Hz, a 0.5 s gap", {"odom_rate": 50.0, "odom_gap": 0.5}),
+    "all": Case("50 Hz, jitter + drop-out + gap", {"odom_rate": 50.0, "odom_jitter": 0.5,
+                                                    "odom_dropout": 0.1, "odom_gap": 0.5, "odom_seed": 3}),
+}
+
+
+def _node_argv(module: str, params: dict) -> list[str]:
+    from quad_mpc_ros.suite import param_literal
+
+    argv = [sys.executable, "-m", f"quad_mpc_ros.nodes.{module}", "--ros-args"]
+    for k, v in params.items():
+        argv += ["-p", f"{k}:={param_literal(v)}"]
+    return argv
+
+
+class Probe:
+    """In-process rclpy node: records odometry (stamp ns -> state), commands (stamps) and d̂."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+        from nav_msgs.msg import Odometry
+
+        from quad_mpc_ros import names
+        from quad_mpc_ros.nodes import conversions, qos
+
+        self._conv = conversions
+        rclpy.init()
+        self.node = rclpy.create_node("realtime_rates_probe")
+        self.odom: dict[int, np.ndarray] = {}
+        self.cmd: set[int] = set()
+        self.dist: list[tuple[int, np.ndarray]] = []
+        n = self.node
+        n.create_subscription(Odometry, names.ODOM, self._on_odom, qos.DEEP_QOS)
+        n.create_subscription(WrenchStamped, names.WRENCH,
+                              lambda m: self.cmd.add(conversions.stamp_to_ns(m.header.stamp)), qos.DEEP_QOS)
+        n.create_subscription(Vector3Stamped, names.DISTURBANCE, lambda m: self.dist.append(
+            (conversions.stamp_to_ns(m.header.stamp), np.array([m.vector.x, m.vector.y, m.vector.z]))),
+            qos.DEEP_QOS)
+        self.setpoint = n.create_publisher(PoseStamped, names.SETPOINT, qos.INPUT_QOS)
+        self._pose = PoseStamped
+
+    def _on_odom(self, msg) -> None:
+        self.odom[self._conv.stamp_to_ns(msg.header.stamp)] = self._conv.odometry_to_state(msg)
+
+    def spin_until(self, predicate, timeout: float, what: str) -> None:
+        """Spin until ``predicate()``; RuntimeError naming ``what`` after ``timeout`` s."""
+        import rclpy
+
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"timed out waiting for {what}")
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def step_to(self, goal: tuple[float, float, float]) -> None:
+        msg = self._pose()
+        msg.header.frame_id, msg.header.stamp = "world", self.node.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = goal
+        msg.pose.orientation.w = 1.0
+        self.setpoint.publish(msg)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown()
+
+
+def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) -> dict:
+    """The case's figures from the samples stamped at or after the step ``t0_ns``."""
+    stamps = np.array(sorted(s for s in odom if s >= t0_ns))
+    states = np.array([odom[s] for s in stamps])
+    tilt = np.arccos(np.clip(np.cos(states[:, 3]) * np.cos(states[:, 4]), -1.0, 1.0))
+    h = np.diff(stamps) * 1e-9
+    d = [v for s, v in dist if s >= t0_ns]
+    d_last = d[-1] if d else np.full(3, math.nan)
+    return {"final_error_m": float(np.linalg.norm(states[-1, 0:3] - GOAL)),
+            "max_tilt_deg": math.degrees(float(tilt.max())),
+            "disturbance": d_last.tolist(),
+            "disturbance_rel_error": float(np.linalg.norm(d_last - WIND) / np.linalg.norm(WIND)),
+            "messages": int(len(stamps)), "rate_hz": float(len(h) / h.sum()),
+            "interval_p50_ms": 1e3 * float(np.median(h)), "interval_max_ms": 1e3 * float(h.max()),
+            "answered": float(len(cmd.intersection(stamps.tolist())) / len(stamps))}
+
+
+def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
+    """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name."""
+    probe = Probe()
+    procs: list[subprocess.Popen] = []
+    try:
+        mpc_argv = _node_argv("mpc_node", {"use_sim_time": False, "offset_free": True,
+                                           "target": [0.0, 0.0, 0.0, 0.0], "publish_path": False,
+                                           "publish_markers": False})
+        procs.append(_start(mpc_argv, logdir / "mpc.log"))
+        probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
+        plant = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(WIND),
+                 **case.plant}
+        if plant.get("odom_gap"):
+            plant["odom_gap_at"] = settle + GAP_AFTER_STEP
+        procs.append(_start(_node_argv("plant_node", plant), logdir / "plant.log"))
+        probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
+        first = min(probe.odom)
+        probe.spin_until(lambda: probe.now_ns() - first > settle * 1e9, settle + 60, "settling")
+        probe.spin_until(lambda: probe.setpoint.get_subscription_count() > 0, 30, "setpoint reader")
+        t0 = probe.now_ns()
+        probe.step_to(GOAL)
+        probe.spin_until(lambda: probe.now_ns() - t0 > seconds * 1e9, seconds + 60, "the flight")
+        return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0)}
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        probe.close()
+
+
+def _start(argv: list[str], log: Path) -> subprocess.Popen:
+    with open(log, "w") as fh:  # the child keeps its own descriptor
+        return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, cwd="/")
+
+
+def markdown(rows: list[dict]) -> str:
+    """The rows as a markdown table against the 10 Hz row (the 1/dt rate)."""
+    ref = next((r for r in rows if r["stream"] == CASES["10"].name), rows[0])
+    out = ["| odometry | rate achieved | answered | final error | vs 10 Hz | max tilt | vs 10 Hz | d̂ error |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        err, tilt = 1e3 * r["final_error_m"], r["max_tilt_deg"]
+        out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {100 * r['answered']:.0f} % | "
+                   f"{err:.1f} mm | {err - 1e3 * ref['final_error_m']:+.1f} mm | {tilt:.2f}° | "
+                   f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
+    ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step")
+    ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated of {', '.join(CASES)}")
+    ap.add_argument("--json", help="also write the rows to this file")
+    args = ap.parse_args(argv)
+    from quad_mpc_ros.ros_env import ensure_ament_prefix_path
+
+    sys.path.insert(0, str(HERE.parent / "test"))
+    from ros_helpers import set_fastdds_profile  # prompt discovery, as in the tests
+
+    claim = _domain()
+    os.environ["ROS_DOMAIN_ID"] = str(claim.domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    set_fastdds_profile(os.environ)
+    ensure_ament_prefix_path(environ=os.environ)
+    logdir = Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_realtime_rates_{os.getpid()}"
+    logdir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    try:
+        for key in args.cases.split(","):
+            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir)
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+    finally:
+        claim.release()
+    print(markdown(rows))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
