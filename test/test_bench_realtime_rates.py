@@ -21,7 +21,10 @@ def test_analyse_reads_error_tilt_disturbance_rate_and_answers():
     for k, s in enumerate(stamps):
         x = np.zeros(12)
         x[0] = min(1.0, 0.01 * k)
-        x[3], x[4] = (0.3, 0.0) if k == 0 else (math.radians(3.0), math.radians(4.0)) if k == 40 else (0.0, 0.0)
+        if k == 0:
+            x[3] = 0.3
+        elif k == 40:
+            x[3], x[4] = math.radians(3.0), math.radians(4.0)
         odom[s] = x
     odom[stamps[-1]][0:3] = [1.0, 0.003, -0.004]
     cmd = set(stamps[1:91])  # 90 of the 101 samples after the step answered
