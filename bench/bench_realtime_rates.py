@@ -185,12 +185,13 @@ def _start(argv: list[str], log: Path) -> subprocess.Popen:
 def markdown(rows: list[dict]) -> str:
     """The rows as a markdown table against the 10 Hz row (the 1/dt rate)."""
     ref = next((r for r in rows if r["stream"] == CASES["10"].name), rows[0])
-    out = ["| odometry | rate achieved | answered | final error | vs 10 Hz | max tilt | vs 10 Hz | d̂ error |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["| odometry | rate achieved | longest interval | answered | final error | vs 10 Hz | max tilt "
+           "| vs 10 Hz | d̂ error |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        err, tilt = 1e3 * r["final_error_m"], r["max_tilt_deg"]
-        out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {100 * r['answered']:.0f} % | "
-                   f"{err:.1f} mm | {err - 1e3 * ref['final_error_m']:+.1f} mm | {tilt:.2f}° | "
+        err, tilt = 1e6 * r["final_error_m"], r["max_tilt_deg"]
+        out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {r['interval_max_ms']:.0f} ms | "
+                   f"{100 * r['answered']:.0f} % | "
+                   f"{err:.1f} µm | {err - 1e6 * ref['final_error_m']:+.1f} µm | {tilt:.2f}° | "
                    f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
     return "\n".join(out)
 
@@ -201,7 +202,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated of {', '.join(CASES)}")
     ap.add_argument("--json", help="also write the rows to this file")
+    ap.add_argument("--table", help="only print the table of rows written by --json")
     args = ap.parse_args(argv)
+    if args.table:
+        with open(args.table) as fh:
+            print(markdown(json.load(fh)))
+        return 0
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
 
     sys.path.insert(0, str(HERE.parent / "test"))

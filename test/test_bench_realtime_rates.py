@@ -38,4 +38,4 @@ def test_analyse_reads_error_tilt_disturbance_rate_and_answers():
     assert r["messages"] == 101 and r["rate_hz"] == pytest.approx(50.0)
     assert r["answered"] == pytest.approx(90 / 101)
     table = bench.markdown([{"stream": bench.CASES["10"].name, **r}, {"stream": "x", **r}])
-    assert table.count("\n") == 3 and "+0.0 mm" in table
+    assert table.count("\n") == 3 and "+0.0 µm" in table
