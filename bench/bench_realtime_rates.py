@@ -145,14 +145,16 @@ def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) 
 
 
 def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
-    """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name."""
+    """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name.
+    ``settle`` 0: the MPC's target is the setpoint from the start (the step and the wind begin
+    together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample."""
     probe = Probe()
     procs: list[subprocess.Popen] = []
     try:
-        mpc_argv = _node_argv("mpc_node", {"use_sim_time": False, "offset_free": True,
-                                           "target": [0.0, 0.0, 0.0, 0.0], "publish_path": False,
-                                           "publish_markers": False})
-        procs.append(_start(mpc_argv, logdir / "mpc.log"))
+        target = list(GOAL) + [0.0] if settle == 0.0 else [0.0, 0.0, 0.0, 0.0]
+        procs.append(_start(_node_argv("mpc_node", {
+            "use_sim_time": False, "offset_free": True, "target": target, "publish_path": False,
+            "publish_markers": False}), logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
         plant = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(WIND),
                  **case.plant}
@@ -160,11 +162,7 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
             plant["odom_gap_at"] = settle + GAP_AFTER_STEP
         procs.append(_start(_node_argv("plant_node", plant), logdir / "plant.log"))
         probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
-        first = min(probe.odom)
-        probe.spin_until(lambda: probe.now_ns() - first > settle * 1e9, settle + 60, "settling")
-        probe.spin_until(lambda: probe.setpoint.get_subscription_count() > 0, 30, "setpoint reader")
-        t0 = probe.now_ns()
-        probe.step_to(GOAL)
+        t0 = _step(probe, settle)
         probe.spin_until(lambda: probe.now_ns() - t0 > seconds * 1e9, seconds + 60, "the flight")
         return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0)}
     finally:
@@ -175,6 +173,19 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
             except subprocess.TimeoutExpired:
                 p.kill()
         probe.close()
+
+
+def _step(probe: Probe, settle: float) -> int:
+    """Hover ``settle`` s after the first sample, then publish the setpoint; its time (ns).
+    ``settle`` 0: the first sample's stamp (the target was the setpoint from the start)."""
+    first = min(probe.odom)
+    if settle == 0.0:
+        return first
+    probe.spin_until(lambda: probe.now_ns() - first > settle * 1e9, settle + 60, "settling")
+    probe.spin_until(lambda: probe.setpoint.get_subscription_count() > 0, 30, "setpoint reader")
+    t0 = probe.now_ns()
+    probe.step_to(GOAL)
+    return t0
 
 
 def _start(argv: list[str], log: Path) -> subprocess.Popen:
@@ -199,7 +210,8 @@ def markdown(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
-    ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step")
+    ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
+                    "(0: the step and the wind from the start)")
     ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated of {', '.join(CASES)}")
     ap.add_argument("--json", help="also write the rows to this file")
     ap.add_argument("--table", help="only print the table of rows written by --json")
