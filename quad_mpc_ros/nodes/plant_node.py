@@ -38,7 +38,8 @@ integrated but not published. **Choice:** the timer is re-armed per sample (peri
 time left to the next sample's schedule time, then reset from the tick), not a fast base timer
 polled for the next sample time: one wake-up per sample; the executor's latency moves a sample
 a little late (the measured intervals absorb it: that one longer, the next shorter) without
-slowing the stream. Reset or activation restarts the schedule.
+slowing the stream. Reset or activation restarts the schedule. A sensor model's delay then
+counts samples, not steps of dt.
 
 Parameters (declared in plant_parameters, shown with defaults in config/plant.yaml):
 ``mode``, ``dt``, ``substeps``, live ``initial_position``/``initial_yaw``, ``command_timeout``,
