@@ -237,6 +237,12 @@ def test_realtime_odom_rate_with_jitter_and_dropout_flies_with_the_mpc(ros):
     assert h.min() < 0.017 and h.max() > 0.035
     u = np.array([conversions.wrench_to_u(m, P.l) for m in cmd.messages])
     assert len(u) > 100 and np.all(np.isfinite(u))
+    # reset: back at the start, the schedule restarted, the stream goes on
+    n = len(odom.messages)
+    assert call(ros, node.create_client(Trigger, "reset"), Trigger.Request()).success
+    odom.wait(ros, lambda c: len(c.messages) > n + 10, 10, "odometry after the reset", outputs(plant))
+    after = [conversions.odometry_to_state(m)[0:3] for m in odom.messages[n:]]
+    assert min(np.linalg.norm(x - start) for x in after) < 0.05
     assert plant.running() and mpc.running()
 
 
