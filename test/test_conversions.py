@@ -91,3 +91,106 @@ def test_wrench_round_trip_and_writer_equal_to_builder():
     np.testing.assert_allclose(cv.wrench_to_u(msg, arm), u, rtol=1e-15)
     writer = cv.WrenchWriter(arm, "body")
     assert writer.fill(np.array(u), cv.ns_to_stamp(7)) == msg
+
+
+def _random_odometry(rng: np.random.Generator, frame_id: str, child: str):
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = frame_id, child
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(rng.integers(-2**31, 2**31)), int(rng.integers(10**9))
+    p, t = msg.pose.pose, msg.twist.twist
+    for v in (p.position, t.linear, t.angular):
+        v.x, v.y, v.z = (float(e) for e in rng.normal(size=3) * 100.0)
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(e) for e in rng.normal(size=4))
+    msg.pose.covariance = rng.normal(size=36)  # skipped by the decoder, must not shift the twist
+    msg.twist.covariance = rng.normal(size=36)
+    return msg
+
+
+# every padding case of the two strings before the 8-byte aligned doubles
+FRAME_IDS = ["", "a", "ab", "abc", "abcd", "world", "odom_ned_frame", "wörld"]
+
+
+def test_decode_odometry_gives_the_fields_of_rclpy_deserialisation():
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(11)
+    for frame_id in FRAME_IDS:
+        for child in FRAME_IDS:
+            data = serialize_message(_random_odometry(rng, frame_id, child))
+            got = cv.decode_odometry(data)
+            want = deserialize_message(data, Odometry)
+            assert got == cv.odometry_fields(want)  # floats bit for bit, stamp, frame ids
+            assert (got.frame_id, got.child_frame_id) == (frame_id, child)
+            assert got.stamp == want.header.stamp and got.stamp_ns == cv.stamp_to_ns(want.header.stamp)
+            assert list(got.position + got.orientation + got.linear + got.angular) == _fields(want)
+
+
+def _big_endian_odometry(frame_id: str, child: str, values: list[float]) -> bytes:
+    """An independent plain-CDR big-endian encoder (the layout of docs: XCDR1 alignment)."""
+    import struct
+
+    out = bytearray(b"\x00\x00\x00\x00") + struct.pack(">iI", 7, 9)
+    for name in (frame_id, child):
+        while (len(out) - 4) % 4:
+            out += b"\x00"
+        raw = name.encode() + b"\x00"
+        out += struct.pack(">I", len(raw)) + raw
+    while (len(out) - 4) % 8:
+        out += b"\x00"
+    return bytes(out + struct.pack(">7d", *values[:7]) + bytes(288) + struct.pack(">6d", *values[7:])
+                 + bytes(288))
+
+
+def test_decode_odometry_reads_big_endian_cdr_too():
+    values = [float(v) for v in range(1, 14)]
+    got = cv.decode_odometry(_big_endian_odometry("map", "base", values))
+    assert (got.sec, got.nanosec, got.frame_id, got.child_frame_id) == (7, 9, "map", "base")
+    assert list(got.position + got.orientation + got.linear + got.angular) == values
+
+
+def test_undecodable_odometry_bytes_are_a_validation_error():
+    from rclpy.serialization import serialize_message
+
+    data = serialize_message(_random_odometry(np.random.default_rng(1), "world", "base_link"))
+    for bad in (data[:40], data[:-8], data[:12] + b"\xff\xff\x00\x00" + data[16:], b"\x00\x07" + data[2:20]):
+        with pytest.raises(ValidationError, match="does not decode"):
+            cv.decode_odometry(bad)
+
+
+def test_state_input_of_decoded_fields_equals_odometry_input_bitwise():
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        x = rng.normal(size=12)
+        x[3:5] = rng.uniform(-1.4, 1.4, 2)
+        msg = cv.state_to_odometry(x, cv.ns_to_stamp(int(rng.integers(10**12))))
+        f = cv.decode_odometry(serialize_message(msg))
+        state, v_b, w_b = cv.state_input(f.position, f.orientation, f.linear, f.angular)
+        want, v_want, w_want = cv.odometry_input(msg)
+        assert state.tolist() == want.tolist() and list(v_b) == v_want and list(w_b) == w_want
+    assert cv.odometry_frame_mismatch(f, "world", "base_link") is None
+    assert "'world' -> 'base_link'" in cv.odometry_frame_mismatch(f, "odom", "base_link")
+
+
+def test_wrench_writer_serialize_equals_the_filled_message():
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(8)
+    for frame_id in FRAME_IDS:
+        writer = cv.WrenchWriter(0.2, frame_id)
+        for _ in range(20):
+            u = rng.normal(size=4) * 20.0
+            sec, nanosec = int(rng.integers(-2**31, 2**31)), int(rng.integers(10**9))
+            data = writer.serialize(u, sec, nanosec)
+            want = writer.fill(u, Time(sec=sec, nanosec=nanosec))
+            assert deserialize_message(data, WrenchStamped) == want  # floats bit for bit
+            # the bytes of rclpy's serialisation, but for its padding (left uninitialised there)
+            ref, n = serialize_message(want), 16 + len(frame_id.encode()) + 1
+            pad = -(n - 4) % 8
+            assert len(ref) == len(data) and ref[:n] == data[:n] and ref[n + pad:] == data[n + pad:]

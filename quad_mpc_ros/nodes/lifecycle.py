@@ -74,10 +74,11 @@ class ManagedEntities:
         return pub
 
     def subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
-                     qos: QoSProfile) -> Subscription:
-        """A subscription whose callback marks the liveness."""
+                     qos: QoSProfile, raw: bool = False) -> Subscription:
+        """A subscription whose callback marks the liveness; ``raw``: it gets the serialised
+        bytes (no message built)."""
         sub = self.node.create_subscription(msg_type, topic, self.liveness.wrap(callback), qos,
-                                            qos_overriding_options=qos_overrides())
+                                            qos_overriding_options=qos_overrides(), raw=raw)
         self._entities.append(sub)
         return sub
 

@@ -9,15 +9,15 @@ topics. ``autostart`` (true) configures and activates at start; invalid paramete
 the node with one error line, exit code 1 (else configure fails with the reason).
 
 Topics (relative; QoS overrides on all, config/qos_overrides.yaml): subscribes ``odom`` (Odometry,
-REP-147; best effort, depth 5), ``setpoint`` (PoseStamped) and ``trajectory`` (MultiDOFJointTrajectory,
-mav_msgs style: timed transforms, optional velocities / accelerations; times from the header stamp,
-node clock, stamp 0 = now), both in ``world_frame``; publishes per odometry ``cmd/wrench`` (body frame,
-odometry's stamp; ``cmd/attitude`` / ``cmd/body_rate`` with ``publish_attitude`` / ``publish_body_rate``,
-nodes.setpoint_messages) and, while subscribed, ``mpc/status`` (DiagnosticArray, keys of
-mpc_status.StatusMessages.status_values), ``mpc/disturbance`` (Vector3Stamped: d̂, N, world
-frame; zeros in paper mode), ``mpc/perturbation`` (g, (N, 4)), ``mpc/predicted_path``,
-``mpc/markers``; ``/diagnostics`` ~1 Hz.
-Control runs on message stamps, timers on a steady clock (per-vehicle ``-r /clock:=/<ns>/clock``).
+REP-147; best effort, depth 5; taken serialised, conversions.decode_odometry), ``setpoint``
+(PoseStamped) and ``trajectory`` (MultiDOFJointTrajectory, mav_msgs style: timed transforms, optional
+velocities / accelerations; times from the header stamp, node clock, stamp 0 = now), both in
+``world_frame``; publishes per odometry ``cmd/wrench`` (body frame, odometry's stamp; ``cmd/attitude`` /
+``cmd/body_rate`` with ``publish_attitude`` / ``publish_body_rate``, nodes.setpoint_messages) and, while
+subscribed, ``mpc/status`` (DiagnosticArray, keys of mpc_status.StatusMessages.status_values),
+``mpc/disturbance`` (Vector3Stamped: d̂, N, world frame; zeros in paper mode), ``mpc/perturbation`` (g,
+(N, 4)), ``mpc/predicted_path``, ``mpc/markers``; ``/diagnostics`` ~1 Hz. Control runs on message
+stamps, timers on a steady clock (per-vehicle ``-r /clock:=/<ns>/clock``).
 
 Targets (core.trajectory.GuidanceTarget): hold the first odometry's pose (per episode) until a goal
 (``setpoint``, ``target`` parameter [x, y, z(, yaw)]) or a ``trajectory`` comes; the newest wins, a
@@ -63,7 +63,7 @@ from ..core.errors import ConfigError
 from . import conversions, mpc_messages, mpc_parameters
 from .diagnostics import Liveness
 from .lifecycle import ManagedEntities, publish_live
-from .mpc_status import StatusMessages, UnsentStatus, first_stream_problems
+from .mpc_status import StatusMessages, StreamWarnings, UnsentStatus
 from .parameters import NodeParameters
 from .process import STARTUP_ERRORS, NodeProgram, ProcessHooks, run_main
 from .qos import COMMAND_QOS, INPUT_QOS, MONITOR_QOS, ODOM_SUB_QOS
@@ -85,8 +85,8 @@ class MpcNode(ProcessHooks, LifecycleNode):
         self._error, self._declare_error = "", ""
         try:
             self.cfg = mpc_parameters.declare(self.parameters)
-            self.params, self.world_frame, self.body_frame = (
-                self.cfg.vehicle, self.cfg.world_frame, self.cfg.body_frame)
+            self.params, self.frames = self.cfg.vehicle, (self.cfg.world_frame, self.cfg.body_frame)
+            self.world_frame, self.body_frame = self.frames
         except STARTUP_ERRORS as exc:  # reported by configure (and exit 1 with autostart)
             self._declare_error = str(exc)
         self.add_on_set_parameters_callback(self.liveness.wrap(self._on_set_parameters))
@@ -121,15 +121,15 @@ class MpcNode(ProcessHooks, LifecycleNode):
                           "markers": pub(MarkerArray, names.MARKERS, MONITOR_QOS)}
         self._status_pub = pub(DiagnosticArray, names.STATUS, MONITOR_QOS)
         self._diag_pub = e.publisher(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)  # also inactive
-        e.subscription(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS)
+        e.subscription(Odometry, names.ODOM, self._on_odom, ODOM_SUB_QOS, raw=True)
         e.subscription(PoseStamped, names.SETPOINT, self._on_setpoint, INPUT_QOS)
         e.subscription(MultiDOFJointTrajectory, names.TRAJECTORY, self._on_trajectory, INPUT_QOS)
         e.timer(min(0.25, self.cfg.odom_timeout / 2.0), self._check_stale)
         e.timer(1.0, self._publish_diagnostics, live=False)  # it reports the liveness
         if self.cfg.command_rate > 0.0:
             e.timer(1.0 / self.cfg.command_rate, self._on_command_timer)
-        self._newest: Odometry | None = None
-        self._stream_warned: set[str] = set()
+        self._newest: tuple[conversions.OdometryFields, Any] | None = None
+        self._stream_warnings = StreamWarnings()  # first imperfections of the odometry stream
         self._unsent = UnsentStatus()  # a status that found no reader, for the step's re-send
         self._messages = StatusMessages(self.get_name(), self.get_fully_qualified_name(),
                                         self.cfg.hardware_id)
@@ -165,43 +165,48 @@ class MpcNode(ProcessHooks, LifecycleNode):
         return mpc_parameters.apply_changes(self.parameters, cfg, self.loop, params, self.get_logger())
 
     # -- odometry -> command --------------------------------------------------------------
-    def _on_odom(self, msg: Odometry) -> None:
-        loop = self.loop
-        if loop is None:  # an event still queued when cleanup destroyed the subscription
+    def _on_odom(self, data: bytes) -> None:
+        """Serialised odometry (a raw subscription; conversions.decode_odometry reads it)."""
+        if (loop := self.loop) is None:  # an event still queued when cleanup destroyed the subscription
             return
         if not self._cmd_pub.is_activated:
             loop.ignore()  # counted in /diagnostics: inactive, no command
             return
-        self._last_odom_time, self._last_stamp = time.monotonic(), msg.header.stamp
-        if self.cfg.command_rate > 0.0:
-            self._newest = msg  # answered by the command-rate timer
+        try:
+            odo = conversions.decode_odometry(data)
+        except ValueError as exc:
+            self.get_logger().warn(f"{exc}: dropped", throttle_duration_sec=1.0)
             return
-        self._answer(loop, msg)
+        self._last_odom_time, self._last_stamp = time.monotonic(), (stamp := odo.stamp)
+        if self.cfg.command_rate > 0.0:
+            self._newest = (odo, stamp)  # answered by the command-rate timer
+        else:
+            self._answer(loop, odo, stamp)
 
     def _on_command_timer(self) -> None:  # command_rate: answer the newest odometry, if new
-        msg, self._newest = self._newest, None
-        if msg is not None and self.loop is not None and self._cmd_pub.is_activated:
-            self._answer(self.loop, msg)
+        newest, self._newest = self._newest, None
+        if newest is not None and self.loop is not None and self._cmd_pub.is_activated:
+            self._answer(self.loop, *newest)
 
-    def _answer(self, loop: GuidanceLoop, msg: Odometry) -> None:
+    def _answer(self, loop: GuidanceLoop, odo: conversions.OdometryFields, stamp: Any) -> None:
         """One command for one odometry message (none for a dropped, out-of-order one)."""
-        self._note_odometry(msg)
-        ns = conversions.stamp_to_ns(msg.header.stamp)
+        self._note_odometry(odo)
+        ns = odo.stamp_ns
         x = None
         try:
-            x, v, w = conversions.odometry_input(msg)
+            x, v, w = conversions.state_input(odo.position, odo.orientation, odo.linear, odo.angular)
         except ValueError as exc:
             result = loop.invalid(ns, str(exc))
         else:
             now = self.get_clock().now().nanoseconds if self.cfg.latency.enabled else None
             result = loop.step(x, v, w, ns, now)
-        for text in first_stream_problems(loop.stream.counters.as_dict(), self._stream_warned):
+        for text in self._stream_warnings.new(loop.stream.counters):
             self.get_logger().warn(text)
         if result.kind == "dropped":
             return
-        if not publish_live(self, self._cmd_pub, self._wrench.fill(result.u, msg.header.stamp)):
+        if not publish_live(self, self._cmd_pub, self._wrench.serialize(result.u, odo.sec, odo.nanosec)):
             return  # shutting down
-        self._setpoints.publish(result, msg.header.stamp, float(x[5]) if x is not None else 0.0)
+        self._setpoints.publish(result, stamp, float(x[5]) if x is not None else 0.0)
         if result.kind == "repeated":  # a re-sent step: its status too, if it found no reader
             if (unsent := self._unsent.take(ns)) is not None:
                 self._unsent.note(ns, self._publish_status(*unsent), unsent)
@@ -209,21 +214,20 @@ class MpcNode(ProcessHooks, LifecycleNode):
         if result.kind == "invalid":
             self.get_logger().warn(f"{loop.problems.last}; sending the hover command "
                                    f"({loop.invalid_odom_count} so far)", throttle_duration_sec=1.0)
-            self._publish_status(msg.header.stamp, DiagnosticStatus.WARN, loop.problems.last, None)
+            self._publish_status(stamp, DiagnosticStatus.WARN, loop.problems.last, None)
             return
-        self._report_solved(result, msg, ns)
+        self._report_solved(result, stamp, ns)
 
-    def _note_odometry(self, msg: Odometry) -> None:
+    def _note_odometry(self, odo: conversions.OdometryFields) -> None:
         """Log odometry coming back after a stale period, and (once) frames other than ours."""
         if self._stale:
             self._stale = False
             self.get_logger().info("odometry is back")
-        if not self._frames_warned and (
-                text := conversions.odometry_frame_mismatch(msg, self.world_frame, self.body_frame)):
+        if not self._frames_warned and (text := conversions.odometry_frame_mismatch(odo, *self.frames)):
             self._frames_warned = True
             self.get_logger().warn(text)
 
-    def _report_solved(self, result: StepResult, msg: Odometry, ns: int) -> None:
+    def _report_solved(self, result: StepResult, stamp: Any, ns: int) -> None:
         """The optional plan messages and the status of a solved step."""
         if result.new_episode:
             self.get_logger().info("odometry time went backwards (plant reset?): new episode, warm start "
@@ -231,11 +235,11 @@ class MpcNode(ProcessHooks, LifecycleNode):
         sol = result.solution
         assert sol is not None  # a solved step (not "invalid" / "repeated")
         mpc_messages.publish_optional(self._optional, self.cfg.publish, result, sol, self._path,
-                                      self.world_frame, msg.header.stamp, ns)
+                                      self.world_frame, stamp, ns)
         if sol.fallback:
             self.get_logger().warn(f"MPC fallback: {sol.status}", throttle_duration_sec=1.0)
         level = DiagnosticStatus.WARN if sol.fallback else DiagnosticStatus.OK
-        args = (msg.header.stamp, level, sol.status, result)
+        args = (stamp, level, sol.status, result)
         self._unsent.note(ns, self._publish_status(*args), args)
 
     def _publish_status(self, stamp: Any, level: bytes, message: str, result: StepResult | None) -> bool:
@@ -262,11 +266,10 @@ class MpcNode(ProcessHooks, LifecycleNode):
         self._publish_status(self._now_stamp(), DiagnosticStatus.STALE, f"no odometry for {age:.1f} s", None)
 
     def _publish_diagnostics(self) -> None:
-        if self.loop is None:  # the timer exists while configured
-            return
-        self._diag_pub.publish(self._messages.diagnostics(self.loop.status(), self._now_stamp(),
-                                                          self._cmd_pub.is_activated, self._stale,
-                                                          self.liveness.age()))
+        if self.loop is not None:  # the timer exists while configured
+            self._diag_pub.publish(self._messages.diagnostics(self.loop.status(), self._now_stamp(),
+                                                              self._cmd_pub.is_activated, self._stale,
+                                                              self.liveness.age()))
 
     # -- goals ----------------------------------------------------------------------------
     def _on_setpoint(self, msg: PoseStamped) -> None:
@@ -281,8 +284,7 @@ class MpcNode(ProcessHooks, LifecycleNode):
 
     def _take(self, kind: str, apply: Callable[[GuidanceTarget], None]) -> None:
         """Apply a setpoint / trajectory; a bad one is rejected with the reason (status, log)."""
-        loop = self.loop
-        if loop is None:  # the subscriptions exist while configured
+        if (loop := self.loop) is None:  # the subscriptions exist while configured
             return
         target = mpc_parameters.guidance_target(loop)
         if reason := loop.take_goal(kind, lambda: apply(target)):

@@ -107,6 +107,24 @@ class UnsentStatus:
         return pending[1] if pending is not None and pending[0] == ns else None
 
 
+class StreamWarnings:
+    """:func:`first_stream_problems` of an odometry stream's counters (core
+    ``StreamCounters``), looked for only when an imperfection was counted since the last look:
+    per message that is one sum, not the counters' dict."""
+
+    def __init__(self) -> None:
+        self._seen: set[str] = set()
+        self._imperfections = 0
+
+    def new(self, counters: Any) -> list[str]:
+        """The WARN texts of the kinds counted for the first time (usually none)."""
+        total = sum(vars(counters).values()) - counters.messages
+        if total == self._imperfections:
+            return []
+        self._imperfections = total
+        return first_stream_problems(counters.as_dict(), self._seen)
+
+
 def first_stream_problems(counts: dict[str, int], seen: set[str]) -> list[str]:
     """A WARN text for each kind of odometry-stream imperfection counted for the first time
     (``counts``: the stream's counters by name; ``seen``: the kinds reported already, updated):
