@@ -6,7 +6,9 @@
 localhost discovery), offset-free, holding its start pose; this process publishes best-effort
 odometry of a hovering vehicle at ``--rate`` Hz (stamped with the wall clock) for ``--seconds``
 and counts the commands that come back. The figure: the node's user + system CPU time over
-the measured window (``/proc``) divided by its wall length, in % of one core.
+the measured window (``/proc``) divided by its wall length, in % of one core; and that CPU time
+per answered message (ms), the figure that depends least on how many messages a loaded machine
+let the node take (a best-effort reader of depth 5 drops what it cannot take in time).
 
 Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20]``; prints one JSON line.
 """
@@ -68,7 +70,9 @@ def _drive(rate: float, seconds: float, pid: int) -> dict:
     node.destroy_node()
     rclpy.shutdown()
     return {"rate_hz": rate, "seconds": wall, "sent": sent, "answered": got[0],
-            "achieved_rate_hz": sent / wall, "mpc_node_cpu_percent": 100.0 * (cpu1 - cpu0) / wall}
+            "achieved_rate_hz": sent / wall, "mpc_node_cpu_percent": 100.0 * (cpu1 - cpu0) / wall,
+            "answered_fraction": got[0] / max(sent, 1),
+            "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1)}
 
 
 def main(argv: list[str] | None = None) -> int:

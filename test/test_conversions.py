@@ -98,11 +98,13 @@ def _random_odometry(rng: np.random.Generator, frame_id: str, child: str):
 
     msg = Odometry()
     msg.header.frame_id, msg.child_frame_id = frame_id, child
-    msg.header.stamp.sec, msg.header.stamp.nanosec = int(rng.integers(-2**31, 2**31)), int(rng.integers(10**9))
+    stamp = msg.header.stamp
+    stamp.sec, stamp.nanosec = int(rng.integers(-2**31, 2**31)), int(rng.integers(10**9))
     p, t = msg.pose.pose, msg.twist.twist
     for v in (p.position, t.linear, t.angular):
         v.x, v.y, v.z = (float(e) for e in rng.normal(size=3) * 100.0)
-    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(e) for e in rng.normal(size=4))
+    o = p.orientation
+    o.x, o.y, o.z, o.w = (float(e) for e in rng.normal(size=4))
     msg.pose.covariance = rng.normal(size=36)  # skipped by the decoder, must not shift the twist
     msg.twist.covariance = rng.normal(size=36)
     return msg

@@ -146,7 +146,7 @@ class GuidanceLoop:
         self.rejected = dict.fromkeys(GOAL_KINDS, 0)  # goals rejected, by kind
         self.last_solved: StepResult | None = None  # the latest solved step (its target)
         self._fresh = True  # no solve since the solver was (re)built or reset
-        self._last: tuple[int, np.ndarray, StepResult] | None = None  # retry detection
+        self._last: StepResult | None = None  # the last solved step: a duplicate stamp's answer
         self._applied: np.ndarray | None = None  # last command sent (the estimator's input)
 
     def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
@@ -187,7 +187,7 @@ class GuidanceLoop:
         self.problems.clear("odometry")
         obs = self.stream.observe(stamp_ns)
         if obs.arrival is Arrival.DUPLICATE and self._last is not None:
-            prev = self._last[2]  # a lockstep retry or a driver's duplicate: the same answer
+            prev = self._last  # a lockstep retry or a driver's duplicate: the same answer
             return StepResult(prev.u, prev.solution, prev.target, "repeated")
         if obs.arrival is Arrival.OUT_OF_ORDER:
             self.problems.set("odometry_order", "odometry out of order: a stamp older than the "
@@ -238,7 +238,7 @@ class GuidanceLoop:
         else:
             self.problems.clear("carrot")
         result = StepResult(sol.u, sol, target, "solved", new)
-        self._last = (stamp_ns, np.array(x, dtype=float), result)
+        self._last = result
         self.last_solved = result
         return result
 
