@@ -196,3 +196,11 @@ def test_wrench_writer_serialize_equals_the_filled_message():
             ref, n = serialize_message(want), 16 + len(frame_id.encode()) + 1
             pad = -(n - 4) % 8
             assert len(ref) == len(data) and ref[:n] == data[:n] and ref[n + pad:] == data[n + pad:]
+
+
+def test_state_input_tells_huge_finite_values_from_non_finite_ones():
+    ok = cv.state_input([1e308, 1e308, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0] * 3, [0.0] * 3)[0]  # sum overflows
+    assert ok[0] == 1e308
+    for bad in (math.nan, math.inf, -math.inf):
+        with pytest.raises(ValidationError, match="non-finite"):
+            cv.state_input([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, bad, 0.0], [0.0] * 3)

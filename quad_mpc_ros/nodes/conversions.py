@@ -138,7 +138,9 @@ def state_input(pos: Sequence[float], quat: Sequence[float], v_b: Sequence[float
                 quaternion_tolerance: float = 0.1) -> tuple[np.ndarray, Sequence[float], Sequence[float]]:
     """Odometry fields (position m, quaternion xyzw, body velocity m/s, body rate rad/s) -> (x
     (12,), v_b, w_b), checked as :func:`odometry_input` says (ValidationError if unusable)."""
-    if not all(math.isfinite(v) for v in (*pos, *quat, *v_b, *w_b)):
+    values = (*pos, *quat, *v_b, *w_b)
+    # a finite sum means finite values (a NaN or inf makes it NaN or inf); it may also overflow
+    if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
         raise ValidationError("odometry has non-finite values")
     norm = math.sqrt(sum(q * q for q in quat))
     if abs(norm - 1.0) > quaternion_tolerance:
