@@ -2,13 +2,15 @@
 # Copyright 2026 The quad_mpc_ros Authors
 """CPU use of ``mpc_node`` answering odometry at a high rate (wall time, offset-free).
 
-``mpc_node`` runs as its own process on a private ROS graph (own ``ROS_DOMAIN_ID``,
-localhost discovery), offset-free, holding its start pose; this process publishes best-effort
-odometry of a hovering vehicle at ``--rate`` Hz (stamped with the wall clock) for ``--seconds``
-and counts the commands that come back. The figure: the node's user + system CPU time over
-the measured window (``/proc``) divided by its wall length, in % of one core; and that CPU time
-per answered message (ms), the figure that depends least on how many messages a loaded machine
-let the node take (a best-effort reader of depth 5 drops what it cannot take in time).
+``mpc_node`` runs as its own process on a private ROS graph (own ``ROS_DOMAIN_ID``, localhost
+discovery) in the environment bring-up gives a node (``suite.child_env``: single-threaded BLAS
+unless ``OPENBLAS_NUM_THREADS`` is set, as the node's entry point), offset-free, holding its
+start pose; this process publishes best-effort odometry of a hovering vehicle at ``--rate`` Hz
+(stamped with the wall clock) for ``--seconds`` and counts the commands that come back. The
+figure: the node's user + system CPU time over the measured window (``/proc``) divided by its
+wall length, in % of one core; and that CPU time per answered message (ms), the figure that
+depends least on how many messages a loaded machine let the node take (a best-effort reader of
+depth 5 drops what it cannot take in time).
 
 Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20]``; prints one JSON line.
 """
@@ -81,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args(argv)
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
+    from quad_mpc_ros.suite import child_env
 
     claim = _domain()
     os.environ["ROS_DOMAIN_ID"] = str(claim.domain_id)
@@ -89,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     argv_node = [sys.executable, "-m", "quad_mpc_ros.nodes.mpc_node", "--ros-args",
                  "-p", "offset_free:=true", "-p", "publish_path:=false", "-p", "publish_markers:=false"]
     log = open(Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_mpc_cpu_{os.getpid()}.log", "w")  # noqa: SIM115 (closed below)
-    proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/")
+    # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
+    proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/", env=child_env())
     try:
         res = _drive(args.rate, args.seconds, proc.pid)
     finally:
