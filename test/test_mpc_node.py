@@ -331,3 +331,23 @@ def test_invalid_startup_parameters_exit_nonzero(ros, name, value):
     text = res.stdout + res.stderr
     assert res.returncode == 1, text
     assert "invalid configuration" in text and name in text
+
+
+def test_command_rate_answers_the_newest_odometry_from_a_timer(ros):
+    """``command_rate`` > 0: a timer answers the newest odometry (taken serialised), once."""
+    probe = MpcProbe(ros, ros.start_node("mpc_node", params={"command_rate": 5.0, "target": [0.0] * 4}))
+    msg = conversions.state_to_odometry(_state(), conversions.ns_to_stamp(0))
+    sent: list[int] = []
+    for k in range(1, 41):  # ~40 messages over ~2 s: several per timer period
+        msg.header.stamp = conversions.ns_to_stamp(k * DT_NS)
+        probe.odom_pub.publish(msg)
+        sent.append(k * DT_NS)
+        ros.spin_for(0.05)  # the stream's pace, not a wait
+    ros.spin_until(lambda: sent[-1] in probe.cmd.by_stamp, 10, "the newest odometry answered",
+                   outputs(probe.proc))
+    stamps = sorted(probe.cmd.by_stamp)
+    assert set(stamps) <= set(sent) and 2 <= len(stamps) < len(sent) // 2
+    # the same state each time, paper mode: every answer is the core MPC's for it
+    want = MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r).solve(_state(), np.zeros(4)).u
+    for ns in stamps:
+        np.testing.assert_allclose(_u(probe.cmd.by_stamp[ns]), want, rtol=1e-9, atol=1e-9)
