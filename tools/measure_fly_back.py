@@ -11,10 +11,14 @@ records ``odom`` in-process, and prints one JSON object:
   late, bunched realtime ticks exceed without any teleport);
 - ``episodes``, ``start_max_m``, ``start_max_mps``: every episode's t = 0 offset from its start
   pose at rest (the tuner's ``fly_back episode`` log lines);
-- ``aborts``, ``abort_excess_max``: envelope breaches and the largest relative excess over the
-  envelope of the state that triggered one (0.1 = 10 %).
+- ``aborts``, ``abort_reasons``, ``abort_excess`` (per abort), ``abort_excess_max``: envelope
+  breaches, why, and the worst relative excess over the envelope of each aborted episode, the
+  states after the abort included until the vehicle settled at the start again (0.1 = 10 %:
+  the goal is every one <= 0.1); ``abort_state_excess``: the excess of the state that
+  triggered each abort (0 for a predicted breach).
 
-Example: ``python tools/measure_fly_back.py --iterations 20 --steps 30 --out runs/fly_back``.
+The bringup's output streams to ``<out>/bringup.log``. Example:
+``python tools/measure_fly_back.py --iterations 19 --steps 30 --max-speed 4 --max-tilt 0.6``.
 """
 from __future__ import annotations
 
@@ -30,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_mpc_ros.core.experiments.safety_envelope import DEFAULT_LATENCY
+
 
 def _params(path: Path, args: argparse.Namespace) -> None:
     import yaml
@@ -38,6 +44,7 @@ def _params(path: Path, args: argparse.Namespace) -> None:
         "max_iterations": args.iterations, "episode_steps": args.steps, "settle_time": args.settle_time,
         "plots": False, "episode_timeout": 120.0, "max_attempts": 3, "seed": args.seed,
         "max_speed": args.max_speed, "max_tilt": args.max_tilt,
+        "envelope_lookahead": args.lookahead, "envelope_latency": args.latency,
         "geofence_min": [-15.0, -15.0, -15.0], "geofence_max": [15.0, 15.0, 15.0]}}}))
 
 
@@ -80,12 +87,17 @@ def analyse(odom: list, text: str, period: float = 0.1) -> dict:
         jumps += d > reach
         stamp_jumps += d > 1.5 * speed * dt + 1e-3
     starts = [(float(a), float(b)) for a, b in re.findall(r"start ([0-9.]+) m / ([0-9.]+) m/s off", text)]
-    excess = [float(e) for e in re.findall(r"aborted at excess ([0-9.]+)", text)]
+    aborts = re.findall(r"aborted at excess ([0-9.a-z]+), worst excess ([0-9.a-z]+) until recovered "
+                        r"\((.*)\)$", text, re.MULTILINE)
+    excess = [float(w) for _, w, _ in aborts]
     return {"odom_messages": len(odom), "odom_jumps": int(jumps), "stamp_step_jumps": int(stamp_jumps),
             "jump_ratio_max": round(worst, 3),
             "episodes": len(starts), "start_max_m": max((a for a, _ in starts), default=None),
             "start_max_mps": max((b for _, b in starts), default=None),
-            "aborts": len(excess), "abort_excess_max": max(excess, default=0.0)}
+            "aborts": len(aborts), "abort_reasons": [why for _, _, why in aborts],
+            "abort_state_excess": [float(a) for a, _, _ in aborts], "abort_excess": excess,
+            "abort_excess_max": max(excess, default=0.0),
+            "recovery_failed": "did not bring the vehicle back" in text}
 
 
 def main() -> int:
@@ -95,6 +107,8 @@ def main() -> int:
     p.add_argument("--settle-time", type=float, default=0.5)
     p.add_argument("--max-speed", type=float, default=4.0)
     p.add_argument("--max-tilt", type=float, default=0.6)
+    p.add_argument("--lookahead", type=float, default=-1.0, help="envelope_lookahead s (< 0: auto)")
+    p.add_argument("--latency", type=float, default=DEFAULT_LATENCY, help="envelope_latency s")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "77")))
     p.add_argument("--out", default="runs/fly_back")
@@ -108,13 +122,14 @@ def main() -> int:
     stop = threading.Event()
     rec = threading.Thread(target=_record, args=(args.domain, stop, odom), daemon=True)
     rec.start()
-    res = subprocess.run([sys.executable, "-m", "quad_mpc_ros.cli", "bringup", "--tune", "--mode", "realtime",
-                          "--episode-reset", "fly_back", "--tuner-params", str(out / "tuner.yaml"),
-                          "--tune-out", str(out / "tune")], env=env, capture_output=True, text=True)
+    with open(out / "bringup.log", "w") as log:
+        res = subprocess.run([sys.executable, "-m", "quad_mpc_ros.cli", "bringup", "--tune", "--mode",
+                              "realtime", "--episode-reset", "fly_back", "--tuner-params",
+                              str(out / "tuner.yaml"), "--tune-out", str(out / "tune")], env=env,
+                             stdout=log, stderr=subprocess.STDOUT, text=True)
     stop.set()
     rec.join(10)
-    text = res.stdout + res.stderr
-    (out / "bringup.log").write_text(text)
+    text = (out / "bringup.log").read_text()
     result = {"exit": res.returncode, **analyse(odom, text)}
     print(json.dumps(result))
     return 0 if res.returncode == 0 else 1

@@ -3,8 +3,9 @@
 """The tuner's monitoring messages: ``fala/episode`` and ``fala/probabilities`` (std_msgs only).
 
 ``fala/episode``: Float64MultiArray, 1-D, one per iteration, the fields named (comma-separated)
-in ``layout.dim[0].label``: :data:`EPISODE_FIELDS` (the last two: the safety envelope's
-abort of this episode, 0 or 1, and the run's aborts so far), then the 16 sampled weights q_x..q_psid,
+in ``layout.dim[0].label``: :data:`EPISODE_FIELDS` (the last three: the safety envelope's
+abort of this episode, 0 or 1, the run's aborts so far, and the aborted episode's worst excess
+over the envelope until recovered, 0.1 = 10 %), then the 16 sampled weights q_x..q_psid,
 r_u1..r_u4. ``fala/probabilities``: Float64MultiArray (16, 10), dims ``automaton`` and
 ``action``, the action probabilities after the update.
 """
@@ -20,9 +21,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ..core.tuning.loop import IterationInfo
 
 #: the fields of episode_values, then the tuner's abort fields (aborted: 1 if this iteration's
-#: episode was aborted by the safety envelope; aborts: the run's aborted episodes so far)
+#: episode was aborted by the safety envelope; aborts: the run's aborted episodes so far;
+#: abort_excess: the aborted episode's worst relative excess over the envelope, recovery
+#: included, 0.1 = 10 %, 0 if not aborted)
 VALUE_FIELDS = ["iteration", "cost", "rc", "reward", "min_max_prob", "j_min", "j_mean", "best_cost"]
-EPISODE_FIELDS = VALUE_FIELDS + ["aborted", "aborts"]
+EPISODE_FIELDS = VALUE_FIELDS + ["aborted", "aborts", "abort_excess"]
 
 
 def episode_values(info: IterationInfo) -> tuple[list[float], np.ndarray, np.ndarray]:

@@ -38,7 +38,7 @@ from std_srvs.srv import Trigger
 from .. import names
 from ..core.errors import WeightsError
 from ..core.experiments.episode_protocol import (
-    ABORTED, DONE, READY, RETURNING, EpisodeProtocol, FlyBackEpisode, diagnose_episode,
+    ABORTED, DONE, READY, RECOVERED, RETURNING, EpisodeProtocol, FlyBackEpisode, diagnose_episode,
     expected_states,
 )
 from ..core.experiments.lockstep_episode import LockstepEpisodeMonitor
@@ -54,6 +54,10 @@ class TuningStopped(Exception):
 
 class EvaluationFailed(RuntimeError):
     """An episode could not be flown (service time-out, missing odometry...)."""
+
+
+class VehicleNotRecovered(EvaluationFailed):
+    """After an abort the safe weights did not bring the vehicle back: the run ends (no retry)."""
 
 
 def run_outcome(exc: Exception, interrupted: bool, out_dir: str) -> tuple[str, int, str]:
@@ -90,6 +94,7 @@ class RosEpisodeEvaluator:
         self._gen0 = 0  # the lockstep monitor's generation before the last reset
         self.incompatible_qos = 0
         self.aborts: dict[tuple[float, ...], str] = {}  # weights -> breach reason
+        self.abort_excess: dict[tuple[float, ...], float] = {}  # weights -> worst excess (0.1: 10 %)
         self.abort_total = 0
         self.flown: list[dict[str, Any]] = []  # fly-back episodes: start state, cost, reason
         self._configured_safe = safe_weights
@@ -130,10 +135,15 @@ class RosEpisodeEvaluator:
                 raise TuningStopped()
             try:
                 t0 = time.perf_counter()
-                self.set_mpc_parameters(q, r)
-                cost = self._fly_back(q, r) if self.protocol.reset == "fly_back" else self._fly_episode()
+                if self.protocol.reset == "fly_back":  # the candidate flies from the start only
+                    cost = self._fly_back(q, r)
+                else:
+                    self.set_mpc_parameters(q, r)
+                    cost = self._fly_episode()
                 self.wall_times.append(time.perf_counter() - t0)
                 return cost
+            except VehicleNotRecovered:
+                raise
             except EvaluationFailed as exc:
                 last = exc
                 self.node.get_logger().warn(f"episode attempt {attempt}/{self.max_attempts} failed: {exc}")
@@ -248,24 +258,40 @@ class RosEpisodeEvaluator:
             with self._cond:
                 fly.begin()
             self._wait_phase(fly, (DONE, ABORTED), self.target)
+            if fly.phase == ABORTED:  # the safe weights and the start at once, fed until recovered
+                self.node.get_logger().warn(f"episode aborted ({fly.reason}); flying back")
+                self.set_mpc_parameters(*self.safe_weights(), target=False)
+                self._recover(fly, start)
         finally:
             with self._cond:
                 self._fly = None
         cost = fly.cost()
         dp, dv = fly.start_offset()
-        self.node.get_logger().info(f"fly_back episode: start {dp:.4f} m / {dv:.4f} m/s off, cost {cost:.6g}"
-                                    + (f", aborted at excess {fly.abort_excess():.4f}" if fly.reason else ""))
+        self.node.get_logger().info(
+            f"fly_back episode: start {dp:.4f} m / {dv:.4f} m/s off, cost {cost:.6g}" + (
+                f", aborted at excess {fly.abort_excess():.4f}, worst excess {fly.worst_excess():.4f} "
+                f"until recovered ({fly.reason})" if fly.reason else ""))
         self.flown.append({"start": None if fly.start_state is None else fly.start_state.tolist(),
-                           "cost": cost, "reason": fly.reason})
-        if fly.phase == ABORTED:
-            self.aborts[weights_key(q, r)] = str(fly.reason)
+                           "cost": cost, "reason": fly.reason, "worst_excess": fly.worst_excess()})
+        key = weights_key(q, r)
+        self.aborts.pop(key, None), self.abort_excess.pop(key, None)  # a set flown again: its latest
+        if fly.reason is not None:
+            self.aborts[key], self.abort_excess[key] = str(fly.reason), fly.worst_excess()
             self.abort_total += 1
-            self.node.get_logger().warn(f"episode aborted ({fly.reason}): cost {cost:g}; flying back")
-            self.set_mpc_parameters(*self.safe_weights(), target=False)
-            self.publish_setpoint(start)
         elif self._best is None or cost < self._best[0]:
             self._best = (cost, np.asarray(q, float).copy(), np.asarray(r, float).copy())
         return cost
+
+    def _recover(self, fly: FlyBackEpisode, start: np.ndarray) -> None:
+        """Wait until the aborted ``fly`` has settled at ``start`` again; VehicleNotRecovered
+        after ``episode_timeout`` wall s."""
+        try:
+            self._wait_phase(fly, (RECOVERED,), start)
+        except EvaluationFailed:
+            raise VehicleNotRecovered(
+                f"the safe weights did not bring the vehicle back to {start.tolist()} within "
+                f"{self.episode_timeout} s after the abort ({fly.reason}; worst excess "
+                f"{fly.worst_excess():.1%}): the run ends") from None
 
 
 def weights_key(q: np.ndarray, r: np.ndarray) -> tuple[float, ...]:

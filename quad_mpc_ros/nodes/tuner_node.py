@@ -232,10 +232,11 @@ class TunerNode(ProcessHooks, Node):
     def _on_iteration(self, info: IterationInfo) -> None:
         values, q, r = fala_messages.episode_values(info)
         reason = self._evaluate.abort_reason(q, r)
-        values += [float(reason is not None), float(self._evaluate.abort_count)]
+        excess = self._evaluate.abort_excess(q, r)
+        values += [float(reason is not None), float(self._evaluate.abort_count), excess]
         if reason is not None:
-            self.get_logger().warn(
-                f"iteration {int(values[0])}: episode aborted ({reason}), cost {values[1]:g}")
+            self.get_logger().warn(f"iteration {int(values[0])}: episode aborted ({reason}), cost "
+                                   f"{values[1]:g}, worst excess {excess:.1%} until recovered")
         self._episode_pub.publish(fala_messages.episode_message(values, q, r, self._names))
         self._prob_pub.publish(fala_messages.probabilities_message(info.fala.probabilities))
         self.get_logger().info(f"iteration {int(values[0])}: cost {values[1]:.6g}, best {values[7]:.6g}, "

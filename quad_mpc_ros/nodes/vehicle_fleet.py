@@ -49,6 +49,12 @@ class VehicleFleet:
         key = weights_key(q, r)
         return next((e.aborts[key] for e in self.evaluators if key in e.aborts), None)
 
+    def abort_excess(self, q: np.ndarray, r: np.ndarray) -> float:
+        """The worst relative excess over the envelope of the aborted episode of (q, r) until
+        the vehicle recovered (0.1 = 10 %; 0 if not aborted)."""
+        key = weights_key(q, r)
+        return next((e.abort_excess[key] for e in self.evaluators if key in e.abort_excess), 0.0)
+
     @property
     def abort_count(self) -> int:
         """Aborted episodes so far, all vehicles."""

@@ -8,16 +8,19 @@ is documented for a user's own driver in docs/tuning-protocol.md.
 
 - :func:`diagnose_episode` turns what the tuner saw during a failed attempt (messages received,
   incompatible-QoS events, stamps, states) into one plain sentence naming the cause.
-- :class:`SafetyEnvelope`: geofence box, minimum altitude (z, ENU: docs/maths.md §1), maximum
-  tilt, speed and Euler rate. A breach aborts the episode at once with the divergence cost
+- :class:`~.safety_envelope.SafetyEnvelope` (geofence box, minimum altitude, maximum tilt, speed
+  and Euler rate), checked on each state and on the state predicted one look-ahead ahead
+  (:mod:`.safety_envelope`). A breach aborts the episode at once with the divergence cost
   (:meth:`~.episode.DivergenceBounds.penalty`).
 - :class:`FlyBackEpisode`: the ``fly_back`` episode reset for a vehicle that cannot teleport.
   RETURNING (safe weights, setpoint = the episode's start pose) until the vehicle is within
   ``position`` m and ``velocity`` m/s of the start and has stayed there ``settle_time`` s of
   odometry time; then READY (the adapter sets the candidate weights and the goal and calls
   :meth:`~FlyBackEpisode.begin`); then EPISODE: the next state is t = 0 (not counted), the
-  following Nt states are summed (eq. 14); DONE, or ABORTED on an envelope breach. Every time
-  comes from odometry stamps, never from a wall clock.
+  following Nt states are summed (eq. 14); DONE, or ABORTED on an envelope breach. After an
+  abort the adapter sets the safe weights and the start again and keeps feeding: the worst
+  excess over the envelope is recorded until the vehicle has settled at the start again
+  (RECOVERED, the same tolerance). Every time comes from odometry stamps, never a wall clock.
 
 Not thread-safe: the adapter feeds it under its own lock.
 """
@@ -31,9 +34,15 @@ import numpy as np
 from ..control.tracking import EpisodeAccumulator
 from ..errors import ValidationError
 from .episode import PAPER_START, DivergenceBounds
+from .safety_envelope import EnvelopeWatch, Lookahead, SafetyEnvelope
 
-#: fly-back phases, in order
-RETURNING, READY, EPISODE, DONE, ABORTED = "returning", "ready", "episode", "done", "aborted"
+__all__ = ["ABORTED", "DONE", "EPISODE", "EPISODE_RESETS", "READY", "RECOVERED", "RETURNING",
+           "EpisodeProtocol", "FlyBackEpisode", "Lookahead", "SafetyEnvelope", "SettleTolerance",
+           "diagnose_episode", "expected_states", "stamp_violations"]
+
+#: fly-back phases, in order (RECOVERED only after ABORTED)
+RETURNING, READY, EPISODE, DONE, ABORTED, RECOVERED = (
+    "returning", "ready", "episode", "done", "aborted", "recovered")
 #: the tuner's ``episode_reset`` choices: the plant's ``reset`` teleports, or the vehicle flies back
 EPISODE_RESETS = ("teleport", "fly_back")
 
@@ -66,62 +75,6 @@ def diagnose_episode(steps: int, received: int, incompatible_qos: int, saw_zero:
 
 
 @dataclass(frozen=True)
-class SafetyEnvelope:
-    """Where a tuning episode may fly. Box ``geofence_min`` .. ``geofence_max`` (3,) m, z >=
-    ``min_altitude`` m (ENU), |phi|, |theta| <= ``max_tilt`` rad, speed <= ``max_speed`` m/s,
-    every Euler rate <= ``max_rate`` rad/s. Raises ValidationError for an inconsistent set."""
-
-    geofence_min: tuple[float, float, float] = (-30.0, -30.0, -30.0)
-    geofence_max: tuple[float, float, float] = (30.0, 30.0, 30.0)
-    min_altitude: float = -math.inf
-    max_tilt: float = 1.0
-    max_speed: float = 10.0
-    max_rate: float = 10.0
-
-    def __post_init__(self) -> None:
-        lo, hi = np.asarray(self.geofence_min, float), np.asarray(self.geofence_max, float)
-        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
-            raise ValidationError(f"geofence: need min < max per axis, got {lo.tolist()} .. {hi.tolist()}")
-        if not (self.max_tilt > 0 and self.max_speed > 0 and self.max_rate > 0):
-            raise ValidationError("max_tilt, max_speed and max_rate must be > 0")
-
-    def excess(self, x: np.ndarray) -> dict[str, float]:
-        """Relative excess of state x (12,) over each limit (0 inside; 0.1 = 10 % beyond).
-
-        Box and altitude: metres beyond, relative to the box's size on that axis."""
-        lo, hi = np.asarray(self.geofence_min, float), np.asarray(self.geofence_max, float)
-        p, size = np.asarray(x[0:3], float), hi - lo
-        out = {"geofence": float(np.max(np.maximum(np.maximum(lo - p, p - hi), 0.0) / size))}
-        out["altitude"] = 0.0 if not math.isfinite(self.min_altitude) else \
-            max(0.0, (self.min_altitude - float(x[2])) / float(size[2]))
-        out["tilt"] = max(0.0, max(abs(float(x[3])), abs(float(x[4]))) / self.max_tilt - 1.0)
-        out["speed"] = max(0.0, float(np.linalg.norm(x[6:9])) / self.max_speed - 1.0)
-        out["rate"] = max(0.0, float(np.max(np.abs(x[9:12]))) / self.max_rate - 1.0)
-        return out
-
-    def breach(self, x: np.ndarray) -> str | None:
-        """The reason x (12,) is outside the envelope (e.g. ``speed 12.3 m/s > 10``), or None."""
-        if not np.all(np.isfinite(x)):
-            return "non-finite state"
-        lo, hi = np.asarray(self.geofence_min, float), np.asarray(self.geofence_max, float)
-        p = np.asarray(x[0:3], float)
-        if np.any(p < lo) or np.any(p > hi):
-            return f"geofence: position {np.round(p, 3).tolist()} outside {lo.tolist()} .. {hi.tolist()}"
-        if float(x[2]) < self.min_altitude:
-            return f"altitude {float(x[2]):.3f} m < {self.min_altitude}"
-        tilt = max(abs(float(x[3])), abs(float(x[4])))
-        if tilt > self.max_tilt:
-            return f"tilt {tilt:.3f} rad > {self.max_tilt}"
-        speed = float(np.linalg.norm(x[6:9]))
-        if speed > self.max_speed:
-            return f"speed {speed:.3f} m/s > {self.max_speed}"
-        rate = float(np.max(np.abs(x[9:12])))
-        if rate > self.max_rate:
-            return f"rate {rate:.3f} rad/s > {self.max_rate}"
-        return None
-
-
-@dataclass(frozen=True)
 class SettleTolerance:
     """When a returning vehicle counts as at its start: within ``position`` m and ``velocity``
     m/s, continuously for ``settle_time`` s of odometry time. Raises ValidationError if < 0."""
@@ -144,7 +97,8 @@ class SettleTolerance:
 class FlyBackEpisode:
     """One ``fly_back`` episode, fed (stamp ns, state (12,) or None) samples (module docstring).
 
-    ``steps``: Nt; ``start``: (3,) start position m; ``target``: (3,) goal m."""
+    ``steps``: Nt; ``start``: (3,) start position m; ``target``: (3,) goal m; ``envelope``
+    (None: none) checked ``lookahead`` ahead."""
 
     steps: int
     start: np.ndarray
@@ -152,11 +106,13 @@ class FlyBackEpisode:
     tolerance: SettleTolerance = field(default_factory=SettleTolerance)
     envelope: SafetyEnvelope | None = None
     bounds: DivergenceBounds = field(default_factory=DivergenceBounds)
+    lookahead: Lookahead = field(default_factory=Lookahead)
     phase: str = RETURNING
     reason: str | None = None
     start_state: np.ndarray | None = None
     abort_state: np.ndarray | None = None
     _acc: EpisodeAccumulator = field(init=False)
+    _watch: EnvelopeWatch | None = field(init=False)
     _inside_since: int | None = field(default=None, init=False)
     _last_ns: int | None = field(default=None, init=False)
     backwards: int = 0
@@ -166,6 +122,7 @@ class FlyBackEpisode:
         self.start = np.asarray(self.start, float)[:3]
         self.target = np.asarray(self.target, float)[:3]
         self._acc = EpisodeAccumulator(self.steps)
+        self._watch = None if self.envelope is None else EnvelopeWatch(self.envelope, self.lookahead)
 
     @property
     def states(self) -> int:
@@ -178,6 +135,8 @@ class FlyBackEpisode:
         if self.phase != READY:
             raise ValidationError(f"begin() in phase {self.phase}, expected {READY}")
         self.phase = EPISODE
+        if self._watch is not None:
+            self._watch.tracking = True  # the worst excess of the episode (and its recovery)
 
     def feed(self, stamp_ns: int, state: np.ndarray | None) -> str:
         """Account one odometry sample; returns the phase after it."""
@@ -186,39 +145,45 @@ class FlyBackEpisode:
             self.backwards += stamp_ns < self._last_ns
             return self.phase  # a repeated (lockstep retry) or older stamp: not a new state
         self._last_ns = stamp_ns
-        if self.phase == RETURNING:
-            self._returning(stamp_ns, state)
-        elif self.phase == EPISODE:
+        if self.phase == EPISODE:
             self._episode(stamp_ns, state)
+            return self.phase
+        if state is not None and self._watch is not None and np.all(np.isfinite(state)):
+            self._watch.observe(stamp_ns, state)  # intervals (auto look-ahead); worst after an abort
+        if self.phase in (RETURNING, ABORTED):
+            self._settle(stamp_ns, state, READY if self.phase == RETURNING else RECOVERED)
         return self.phase
 
-    def _returning(self, stamp_ns: int, state: np.ndarray | None) -> None:
+    def _settle(self, stamp_ns: int, state: np.ndarray | None, then: str) -> None:
+        """Move to phase ``then`` once settled at the start for the settle time."""
         if state is None or not self.tolerance.within(state, self.start):
             self._inside_since = None
             return
         if self._inside_since is None:
             self._inside_since = stamp_ns
         if (stamp_ns - self._inside_since) * 1e-9 >= self.tolerance.settle_time:
-            self.phase = READY
+            self.phase = then
+            if self._watch is not None:
+                self._watch.tracking = False
 
     def _episode(self, stamp_ns: int, state: np.ndarray | None) -> None:
         if state is None or not np.all(np.isfinite(state)):
-            self._abort("unusable (non-finite) odometry")
+            self._abort("unusable (non-finite) odometry", state)
             return
         if self._acc.last_stamp_ns is None:
             self.start_state = np.asarray(state, float).copy()
         self._acc.add(stamp_ns, state[0:3], self.target)  # t = 0 is not counted (eq. 14)
-        why = self.envelope.breach(state) if self.envelope is not None else None
+        why = self._watch.check(stamp_ns, state) if self._watch is not None else None
         if why is None and self.bounds.exceeded(state, self.target):
             why = "diverged (docs/maths.md §7 bounds)"
         if why is not None:
-            self.abort_state = np.asarray(state, float).copy()
-            self._abort(why)
+            self._abort(why, state)
         elif self._acc.done:
             self.phase = DONE
 
-    def _abort(self, reason: str) -> None:
-        self.phase, self.reason = ABORTED, reason
+    def _abort(self, reason: str, state: np.ndarray | None) -> None:
+        self.phase, self.reason, self._inside_since = ABORTED, reason, None
+        self.abort_state = None if state is None else np.asarray(state, float).copy()
 
     def start_offset(self) -> tuple[float, float]:
         """(position m, speed m/s) of the episode's t = 0 state off the start at rest (nan before)."""
@@ -228,26 +193,34 @@ class FlyBackEpisode:
         return float(np.linalg.norm(x[0:3] - self.start)), float(np.linalg.norm(x[6:9]))
 
     def abort_excess(self) -> float:
-        """Largest relative excess over the envelope of the state that aborted (0 if none)."""
-        if self.abort_state is None or self.envelope is None or not np.all(np.isfinite(self.abort_state)):
-            return 0.0
-        return max(self.envelope.excess(self.abort_state).values())
+        """Largest relative excess over the envelope of the state that aborted (0 if none or
+        inside: a predicted breach; inf if unusable)."""
+        if self.abort_state is None or self.envelope is None:
+            return 0.0 if self.reason is None or self.envelope is None else math.inf
+        return self.envelope.worst_excess(self.abort_state)
+
+    def worst_excess(self) -> float:
+        """Largest relative excess over the envelope of any state from t = 0 on, the states
+        after an abort included until RECOVERED (0.1 = 10 % beyond; 0 without an envelope)."""
+        return 0.0 if self._watch is None else self._watch.worst
 
     def cost(self) -> float:
         """Eq. 14 over the episode (m^2); an aborted episode costs the divergence penalty."""
-        return self.bounds.penalty(self.steps) if self.phase == ABORTED else self._acc.cost
+        return self.bounds.penalty(self.steps) if self.phase in (ABORTED, RECOVERED) else self._acc.cost
 
 
 @dataclass(frozen=True)
 class EpisodeProtocol:
     """How the tuner starts each episode: ``reset`` (one of :data:`EPISODE_RESETS`), and for
-    ``fly_back`` the ``start`` position (3,) m, the settle ``tolerance`` and the ``envelope``
-    (None: none). Raises ValidationError for an unknown reset or a bad start."""
+    ``fly_back`` the ``start`` position (3,) m, the settle ``tolerance``, the ``envelope``
+    (None: none) and its ``lookahead``. Raises ValidationError for an unknown reset or a bad
+    start."""
 
     reset: str = "teleport"
     start: tuple[float, float, float] = PAPER_START
     tolerance: SettleTolerance = field(default_factory=SettleTolerance)
     envelope: SafetyEnvelope | None = None
+    lookahead: Lookahead = field(default_factory=Lookahead)
 
     def __post_init__(self) -> None:
         if self.reset not in EPISODE_RESETS:
@@ -257,7 +230,8 @@ class EpisodeProtocol:
 
     def fly_back(self, steps: int, target: np.ndarray) -> FlyBackEpisode:
         """A new fly-back episode of ``steps`` (Nt) steps towards ``target`` (3,) m."""
-        return FlyBackEpisode(steps, np.asarray(self.start, float), target, self.tolerance, self.envelope)
+        return FlyBackEpisode(steps, np.asarray(self.start, float), target, self.tolerance, self.envelope,
+                              lookahead=self.lookahead)
 
 
 def stamp_violations(stamps_ns: list[int], steps: int, dt_ns: int | None = None) -> list[str]:
