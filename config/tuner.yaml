@@ -43,4 +43,8 @@
     max_tilt: 1.0                # rad, |roll| and |pitch|
     max_speed: 10.0              # m/s
     max_rate: 10.0               # rad/s, every Euler rate
+    # checked on each state and on the state predicted envelope_lookahead s ahead from its own
+    # rates (p + v t, tilt + tilt rate t, v + a t, ...): aborts before the limit is crossed
+    envelope_lookahead: -1.0     # s; < 0: auto = the largest recent odometry interval + envelope_latency
+    envelope_latency: 0.15       # s: the abort reaching the MPC and the vehicle answering it
     # vehicles: [uav1, uav2]     # namespaces (relative) flying a batch at once; unset: this one

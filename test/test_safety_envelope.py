@@ -43,6 +43,9 @@ def test_predict_state_is_exact_for_constant_rates_and_accelerations():
     np.testing.assert_allclose(got[6:9], x[6:9] + a * t)  # v + a t (a from the two states)
     assert got[3] == pytest.approx(0.1 + 0.2 * t) and got[11] == pytest.approx(x[11] + w_dot * t)
     np.testing.assert_allclose(predict_state(x, t)[6:12], x[6:12])  # no previous: rates held
+    short = predict_state(x, t, prev, DT, attitude_horizon=0.1)
+    np.testing.assert_allclose(short[0:3], got[0:3])
+    assert short[3] == pytest.approx(0.1 + 0.2 * 0.1) and short[11] == pytest.approx(x[11] + w_dot * 0.1)
 
 
 @pytest.mark.parametrize("horizon", [0.0, 0.25, 0.5])
@@ -74,12 +77,13 @@ def test_speed_tilt_and_rate_abort_when_their_prediction_crosses():
     k = first_abort(EnvelopeWatch(env, Lookahead(t)), speed)
     # from the second sample the acceleration is known: a k dt + a t > 4
     assert k == next(i for i in range(1, 20) if a * i * DT + a * t > 4)
+    # the attitude is predicted to the next check only: one measured interval (DT) ahead
     tilt = [state(tilt=0.23 * k * DT, tilt_rate=0.23) for k in range(40)]
     k = first_abort(EnvelopeWatch(env, Lookahead(t)), tilt)
-    assert k == next(i for i in range(40) if 0.23 * i * DT + 0.23 * t > 0.6)
+    assert k == next(i for i in range(1, 40) if 0.23 * i * DT + 0.23 * DT > 0.6)
     rate = [state(rate=-1.7 * k * DT) for k in range(20)]  # |yaw rate| growing at 1.7 rad/s^2
     k = first_abort(EnvelopeWatch(env, Lookahead(t)), rate)
-    assert k == next(i for i in range(1, 20) if 1.7 * i * DT + 1.7 * t > 2)
+    assert k == next(i for i in range(1, 20) if 1.7 * i * DT + 1.7 * DT > 2)
 
 
 def test_auto_lookahead_is_the_largest_recent_interval_plus_the_latency():
@@ -89,6 +93,8 @@ def test_auto_lookahead_is_the_largest_recent_interval_plus_the_latency():
     for s in stamps:
         watch.observe(round(s * NS), state())
     assert watch.horizon() == pytest.approx(0.25 + 0.3)
+    assert watch.lookahead.attitude_horizon(watch._intervals) == pytest.approx(0.25)
+    assert Lookahead(0.2).attitude_horizon([0.25]) == 0.2 and Lookahead(0.5).attitude_horizon([0.1]) == 0.1
     for k in range(1, 25):  # the late interval leaves the window
         watch.observe(round((0.65 + 0.1 * k) * NS), state())
     assert watch.horizon() == pytest.approx(0.1 + 0.3)

@@ -17,7 +17,8 @@ records ``odom`` in-process, and prints one JSON object:
   the goal is every one <= 0.1); ``abort_state_excess``: the excess of the state that
   triggered each abort (0 for a predicted breach).
 
-The bringup's output streams to ``<out>/bringup.log``. Example:
+The bringup's output streams to ``<out>/bringup.log``, the recorded odometry goes to
+``<out>/odom.npz`` (``stamps`` ns, ``states`` (n, 12)). Example:
 ``python tools/measure_fly_back.py --iterations 19 --steps 30 --max-speed 4 --max-tilt 0.6``.
 """
 from __future__ import annotations
@@ -130,6 +131,9 @@ def main() -> int:
     stop.set()
     rec.join(10)
     text = (out / "bringup.log").read_text()
+    if odom:  # for a closer look: stamps (ns) and states (12,)
+        np.savez_compressed(out / "odom.npz", stamps=np.array([s for s, _ in odom], dtype=np.int64),
+                            states=np.array([x for _, x in odom]))
     result = {"exit": res.returncode, **analyse(odom, text)}
     print(json.dumps(result))
     return 0 if res.returncode == 0 else 1

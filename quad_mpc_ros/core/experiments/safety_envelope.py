@@ -6,12 +6,20 @@ look-ahead ahead, ROS-free (docs/tuning-protocol.md, "Safety envelope").
 - :class:`SafetyEnvelope`: geofence box, minimum altitude (z, ENU: docs/maths.md §1), maximum
   tilt, speed and Euler rate; :meth:`~SafetyEnvelope.breach` names why a state is outside,
   :meth:`~SafetyEnvelope.excess` says how far (relative: 0.1 = 10 % beyond a limit).
-- :func:`predict_state`: the state ``horizon`` s ahead from the state's own rates (position +
-  velocity * t, tilt + tilt rate * t, velocity + acceleration * t, Euler rate + its rate of
-  change * t; the changes of velocity and rate estimated from the last two states).
+- :func:`predict_state`: the state ahead from the state's own rates: position + velocity * t,
+  velocity + acceleration * t (estimated from the last two states) over the look-ahead t;
+  Euler angles + their rates * t', Euler rates + their rate of change * t' over t' = one
+  odometry interval (the next check).
 - :class:`Lookahead`: the horizon; fixed, or auto = the largest recent odometry interval (the
   next check may come that late) plus ``latency`` s (the abort reaching the MPC and the vehicle
   answering the safe weights).
+
+Why two horizons: the attitude is driven by the torques, which the safe weights reverse with
+their first command, so tilt and Euler rates are predicted to the next check only (predicting
+them over the full look-ahead aborted nearly every episode on the realtime plant: the MPC tilts
+at its rate limit, 2.1 rad/s, for a few tenths of a second at each episode's start). Position
+and velocity are driven through the tilt and keep changing while it reverses: they are
+predicted over the full look-ahead.
 - :class:`EnvelopeWatch`: one stream of odometry samples: measures the intervals, predicts,
   checks, and records the worst excess of the states it is told to track (an episode and the
   recovery after its abort).
@@ -32,9 +40,9 @@ from ..errors import ValidationError
 
 #: the default margin (s) added to the measured odometry interval by an auto look-ahead: the
 #: abort reaching the MPC (a parameter call, the next solve and plant tick) and the vehicle
-#: reversing its tilt under the safe weights (measured on the realtime plant,
-#: docs/tuning-protocol.md)
-DEFAULT_LATENCY = 0.3
+#: answering the safe weights; on the realtime plant the speed kept growing for about one
+#: odometry period (0.1 s) after an abort (docs/tuning-protocol.md, "Measured")
+DEFAULT_LATENCY = 0.15
 #: odometry intervals the auto look-ahead and the rate estimates look back over
 INTERVAL_WINDOW = 20
 
@@ -100,19 +108,28 @@ class SafetyEnvelope:
 
 
 def predict_state(x: np.ndarray, horizon: float, previous: np.ndarray | None = None,
-                  interval: float = math.nan) -> np.ndarray:
-    """State x (12,) extrapolated ``horizon`` s ahead from its own rates.
+                  interval: float = math.nan, attitude_horizon: float | None = None) -> np.ndarray:
+    """State x (12,) extrapolated from its own rates: position and velocity ``horizon`` s ahead,
+    Euler angles and rates ``attitude_horizon`` s ahead (None: ``horizon``).
 
     Position and Euler angles move with their rates (p + v t, angle + rate t); velocity and
     Euler rates change by their rate of change, estimated from ``previous`` (12,) measured
     ``interval`` s earlier (none without a previous state or a positive finite interval):
     v + (v - v_prev) / interval * t. Returns a new array (12,)."""
     x = np.asarray(x, float)
+    t = np.repeat([horizon, horizon if attitude_horizon is None else attitude_horizon], 3)
     out = x.copy()
-    out[0:6] = x[0:6] + horizon * x[6:12]
+    out[0:6] = x[0:6] + t * x[6:12]
     if previous is not None and math.isfinite(interval) and interval > 0:
-        out[6:12] = x[6:12] + horizon * (x[6:12] - np.asarray(previous, float)[6:12]) / interval
+        out[6:12] = x[6:12] + t * (x[6:12] - np.asarray(previous, float)[6:12]) / interval
     return out
+
+
+def describe(x: np.ndarray) -> str:
+    """The enveloped quantities of state x (12,) in words: speed, tilt, largest Euler rate, z."""
+    tilt, rate = max(abs(float(x[3])), abs(float(x[4]))), float(np.max(np.abs(x[9:12])))
+    return (f"speed {float(np.linalg.norm(x[6:9])):.3f} m/s, tilt {tilt:.3f} rad, rate {rate:.3f} rad/s, "
+            f"z {float(x[2]):.3f} m")
 
 
 @dataclass(frozen=True)
@@ -134,7 +151,13 @@ class Lookahead:
         """The look-ahead (s) given the recent odometry intervals (s; none measured: latency)."""
         if self.seconds is not None:
             return self.seconds
-        return (max(intervals) if intervals else 0.0) + self.latency
+        return self.attitude_horizon(intervals) + self.latency
+
+    def attitude_horizon(self, intervals: list[float] | deque[float]) -> float:
+        """The attitude's look-ahead (s): the largest recent interval (none measured: 0), at
+        most :meth:`horizon` (a fixed look-ahead shorter than an interval caps it)."""
+        t = max(intervals) if intervals else 0.0
+        return t if self.seconds is None else min(t, self.seconds)
 
 
 @dataclass
@@ -160,11 +183,11 @@ class EnvelopeWatch:
         why = self.envelope.breach(x)
         if why is None:
             ahead = self.horizon()
+            attitude = self.lookahead.attitude_horizon(self._intervals)
             prev, interval = self._previous(stamp_ns)
-            predicted = predict_state(x, ahead, prev, interval)
-            why = self.envelope.breach(predicted)
+            why = self.envelope.breach(predict_state(x, ahead, prev, interval, attitude))
             if why is not None:
-                why = f"predicted in {ahead:.2f} s: {why}"
+                why = f"predicted in {ahead:.2f} s (attitude {attitude:.2f} s): {why}; now {describe(x)}"
         self.observe(stamp_ns, x)
         return why
 
