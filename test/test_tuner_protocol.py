@@ -149,6 +149,24 @@ def test_fly_back_on_a_realtime_plant_never_calls_reset(ros, tmp_path):
     assert "reset:" not in plant.output()  # the plant's reset service was never called
 
 
+def test_fly_back_breach_is_aborted_and_recovered_before_the_next_episode(ros, tmp_path):
+    # a 1 m/s envelope: the 9 m flight to the target breaches it (predicted), every time
+    ros.start_node("plant_node", params={"mode": "realtime"})
+    ros.start_node("mpc_node", params={"use_sim_time": False, "offset_free": False})
+    code, text = _run_tuner(ros, tmp_path, episode_reset="fly_back", episode_steps=15, max_iterations=1,
+                            episode_timeout=60.0, settle_time=0.3, use_sim_time=False, max_speed=1.0)
+    assert code == 0, text
+    rows = _history(tmp_path / "run" / "history.csv")
+    assert len(rows) == 1 and float(rows[0]["cost"]) == 15 * 50.0 ** 2  # the divergence cost
+    assert "episode aborted (predicted in" in text and "speed" in text
+    # each abort is logged with its worst excess once the vehicle has settled at the start again,
+    # before the next episode (the learned set's, flown at the end) starts
+    done = [line for line in text.splitlines() if "until recovered" in line]
+    assert done, text
+    assert all(float(line.split("worst excess ")[1].split()[0]) >= 0.0 for line in done)
+    assert "did not bring the vehicle back" not in text
+
+
 def test_bringup_tune_realtime_fly_back_short_run(ros, tmp_path):
     import json
     import sys

@@ -15,7 +15,8 @@ records ``odom`` in-process, and prints one JSON object:
   breaches, why, and the worst relative excess over the envelope of each aborted episode, the
   states after the abort included until the vehicle settled at the start again (0.1 = 10 %:
   the goal is every one <= 0.1); ``abort_state_excess``: the excess of the state that
-  triggered each abort (0 for a predicted breach).
+  triggered each abort (0 for a predicted breach); ``odom_abort_excess``: the same worst
+  excess computed here from the recorded odometry (1 s before the abort to the recovery).
 
 The bringup's output streams to ``<out>/bringup.log``, the recorded odometry goes to
 ``<out>/odom.npz`` (``stamps`` ns, ``states`` (n, 12)). Example:
@@ -35,7 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_mpc_ros.core.experiments.safety_envelope import DEFAULT_LATENCY
+from quad_mpc_ros.core.experiments.safety_envelope import DEFAULT_LATENCY, SafetyEnvelope
+
+#: the run's geofence (m), a box around the paper's start and target
+GEOFENCE = (-15.0, 15.0)
 
 
 def _params(path: Path, args: argparse.Namespace) -> None:
@@ -46,7 +50,7 @@ def _params(path: Path, args: argparse.Namespace) -> None:
         "plots": False, "episode_timeout": 120.0, "max_attempts": 3, "seed": args.seed,
         "max_speed": args.max_speed, "max_tilt": args.max_tilt,
         "envelope_lookahead": args.lookahead, "envelope_latency": args.latency,
-        "geofence_min": [-15.0, -15.0, -15.0], "geofence_max": [15.0, 15.0, 15.0]}}}))
+        "geofence_min": [GEOFENCE[0]] * 3, "geofence_max": [GEOFENCE[1]] * 3}}}))
 
 
 def _record(domain: int, stop: threading.Event, out: list) -> None:
@@ -73,8 +77,23 @@ def _record(domain: int, stop: threading.Event, out: list) -> None:
     ctx.try_shutdown()
 
 
-def analyse(odom: list, text: str, period: float = 0.1) -> dict:
-    """The numbers of the module docstring from recorded (stamp ns, state) and the log text."""
+def odom_abort_excess(odom: list, text: str, envelope: SafetyEnvelope) -> list[float]:
+    """Per abort, the worst excess over ``envelope`` of the recorded odometry from 1 s before the
+    abort's WARN line to its ``until recovered`` line (the realtime plant stamps wall time, as
+    the log does): an independent check of the tuner's own ``worst excess``."""
+    stamps = np.array([s for s, _ in odom], dtype=float) * 1e-9
+    times = re.findall(r"\[WARN\] \[([0-9.]+)\] \[fala_tuner\]: episode aborted \(.*\); flying back", text)
+    ends = re.findall(r"\[INFO\] \[([0-9.]+)\] \[fala_tuner\]: fly_back episode: .* until recovered", text)
+    out = []
+    for t0, t1 in zip(times, ends, strict=False):
+        inside = np.flatnonzero((stamps >= float(t0) - 1.0) & (stamps <= float(t1)))
+        out.append(round(max((envelope.worst_excess(odom[k][1]) for k in inside), default=0.0), 4))
+    return out
+
+
+def analyse(odom: list, text: str, period: float = 0.1, envelope: SafetyEnvelope | None = None) -> dict:
+    """The numbers of the module docstring from recorded (stamp ns, state) and the log text;
+    ``odom_abort_excess`` (:func:`odom_abort_excess`) with the run's ``envelope``."""
     odom = sorted({s: x for s, x in odom}.items())
     jumps, worst, stamp_jumps = 0, 0.0, 0
     for (s0, x0), (s1, x1) in zip(odom, odom[1:], strict=False):
@@ -98,6 +117,7 @@ def analyse(odom: list, text: str, period: float = 0.1) -> dict:
             "aborts": len(aborts), "abort_reasons": [why for _, _, why in aborts],
             "abort_state_excess": [float(a) for a, _, _ in aborts], "abort_excess": excess,
             "abort_excess_max": max(excess, default=0.0),
+            "odom_abort_excess": [] if envelope is None else odom_abort_excess(odom, text, envelope),
             "recovery_failed": "did not bring the vehicle back" in text}
 
 
@@ -134,7 +154,9 @@ def main() -> int:
     if odom:  # for a closer look: stamps (ns) and states (12,)
         np.savez_compressed(out / "odom.npz", stamps=np.array([s for s, _ in odom], dtype=np.int64),
                             states=np.array([x for _, x in odom]))
-    result = {"exit": res.returncode, **analyse(odom, text)}
+    envelope = SafetyEnvelope((GEOFENCE[0],) * 3, (GEOFENCE[1],) * 3, max_tilt=args.max_tilt,
+                              max_speed=args.max_speed)  # min_altitude and max_rate: the tuner's defaults
+    result = {"exit": res.returncode, **analyse(odom, text, envelope=envelope)}
     print(json.dumps(result))
     return 0 if res.returncode == 0 else 1
 
