@@ -162,3 +162,27 @@ def test_recovery_is_tracked_until_settled_at_the_start():
     ep.feed(20 * NS, state(v=(3.0, 0, 0)))  # after the recovery: no longer the episode's
     assert ep.worst_excess() == pytest.approx(0.2)
     assert ep.cost() == ep.bounds.penalty(50)
+
+
+class _Parameters:
+    """NodeParameters' declare() over a dict of overrides (tuner_protocol.declare uses only it)."""
+
+    def __init__(self, **overrides):
+        self.overrides = overrides
+
+    def declare(self, name, default, description="", read_only=True):
+        return self.overrides.get(name, default)
+
+
+def test_tuner_parameters_give_the_lookahead():
+    from quad_mpc_ros.core.errors import ConfigError
+    from quad_mpc_ros.core.experiments.safety_envelope import DEFAULT_LATENCY
+    from quad_mpc_ros.nodes import tuner_protocol
+
+    protocol, _ = tuner_protocol.declare(_Parameters())
+    assert protocol.lookahead == Lookahead(None, DEFAULT_LATENCY)  # auto
+    protocol, _ = tuner_protocol.declare(_Parameters(envelope_lookahead=0.5, envelope_latency=0.0))
+    assert protocol.lookahead == Lookahead(0.5, 0.0)
+    assert protocol.fly_back(3, np.zeros(3)).lookahead == Lookahead(0.5, 0.0)
+    with pytest.raises(ConfigError, match="envelope_latency"):
+        tuner_protocol.declare(_Parameters(envelope_latency=-1.0))

@@ -161,7 +161,7 @@ def test_fly_back_breach_is_aborted_and_recovered_before_the_next_episode(ros, t
     assert "episode aborted (predicted in" in text and "speed" in text
     # each abort is logged with its worst excess once the vehicle has settled at the start again,
     # before the next episode (the learned set's, flown at the end) starts
-    done = [line for line in text.splitlines() if "until recovered" in line]
+    done = [line for line in text.splitlines() if "fly_back episode" in line and "until recovered" in line]
     assert done, text
     assert all(float(line.split("worst excess ")[1].split()[0]) >= 0.0 for line in done)
     assert "did not bring the vehicle back" not in text
