@@ -13,13 +13,6 @@ look-ahead ahead, ROS-free (docs/tuning-protocol.md, "Safety envelope").
 - :class:`Lookahead`: the horizon; fixed, or auto = the largest recent odometry interval (the
   next check may come that late) plus ``latency`` s (the abort reaching the MPC and the vehicle
   answering the safe weights).
-
-Why two horizons: the attitude is driven by the torques, which the safe weights reverse with
-their first command, so tilt and Euler rates are predicted to the next check only (predicting
-them over the full look-ahead aborted nearly every episode on the realtime plant: the MPC tilts
-at its rate limit, 2.1 rad/s, for a few tenths of a second at each episode's start). Position
-and velocity are driven through the tilt and keep changing while it reverses: they are
-predicted over the full look-ahead.
 - :class:`EnvelopeWatch`: one stream of odometry samples: measures the intervals, predicts,
   checks, and records the worst excess of the states it is told to track (an episode and the
   recovery after its abort).
@@ -27,6 +20,13 @@ predicted over the full look-ahead.
 A state measured at the limit is already a breach one period late (the next check comes one
 odometry interval later, the safe weights act later still); the prediction aborts when the
 vehicle *will* leave the envelope within the look-ahead, so the overshoot stays small.
+
+Why two horizons: the attitude is driven by the torques, which the safe weights reverse with
+their first command, so tilt and Euler rates are predicted to the next check only (over a
+0.4 s look-ahead they aborted 14 of 20 episodes on the realtime plant, none of which tilted
+past 0.27 rad: the MPC tilts at its rate limit, 2.1 rad/s, at each episode's start). Position
+and velocity are driven through the tilt and keep changing while it reverses: they are
+predicted over the full look-ahead.
 """
 from __future__ import annotations
 
@@ -40,8 +40,8 @@ from ..errors import ValidationError
 
 #: the default margin (s) added to the measured odometry interval by an auto look-ahead: the
 #: abort reaching the MPC (a parameter call, the next solve and plant tick) and the vehicle
-#: answering the safe weights; on the realtime plant the speed kept growing for about one
-#: odometry period (0.1 s) after an abort (docs/tuning-protocol.md, "Measured")
+#: answering the safe weights; on the realtime plant the speed kept growing for one odometry
+#: period (0.1 s, 0.2 s at most) after an abort (docs/tuning-protocol.md, "Measured")
 DEFAULT_LATENCY = 0.15
 #: odometry intervals the auto look-ahead and the rate estimates look back over
 INTERVAL_WINDOW = 20
