@@ -167,6 +167,44 @@ def test_fly_back_breach_is_aborted_and_recovered_before_the_next_episode(ros, t
     assert "did not bring the vehicle back" not in text
 
 
+class RunawayDriver:
+    """A vehicle that holds still at the start until the tuner sends it towards the target (a
+    setpoint at the origin), then flies off at 5 m/s forever: no safe weights bring it back."""
+
+    def __init__(self, env, start=(-5.0, -4.5, -6.5)):
+        from geometry_msgs.msg import PoseStamped
+
+        self.node = env.node("user_driver")
+        self.pub = self.node.create_publisher(Odometry, "odom", qos_profile_sensor_data)
+        self.node.create_subscription(PoseStamped, "setpoint", self._on_setpoint, 10)
+        self.start, self.away, self.k = start, False, 0
+        self.node.create_timer(0.02, self._tick)
+
+    def _on_setpoint(self, msg):
+        self.away = self.away or msg.pose.position.x == 0.0
+
+    def _tick(self):
+        self.k += 1
+        msg = Odometry()
+        msg.header.stamp = ns_to_stamp(self.k * DT_NS // 5)
+        msg.header.frame_id = "world"
+        p = msg.pose.pose.position
+        p.x, p.y, p.z = self.start
+        msg.pose.pose.orientation.w = 1.0
+        msg.twist.twist.linear.x = 5.0 if self.away else 0.0
+        self.pub.publish(msg)
+
+
+def test_a_vehicle_not_recovered_after_an_abort_ends_the_run(ros, tmp_path):
+    _mpc_stand_in(ros)
+    RunawayDriver(ros)
+    code, text = _run_tuner(ros, tmp_path, episode_reset="fly_back", max_attempts=3, settle_time=0.1,
+                            max_speed=1.0, use_sim_time=False)
+    assert code == 1, text
+    assert "speed 5.000 m/s > 1.0" in text and "did not bring the vehicle back" in text, text
+    assert "attempt 2/3" not in text  # not retried: nothing more is flown from an unknown state
+
+
 def test_bringup_tune_realtime_fly_back_short_run(ros, tmp_path):
     import json
     import sys

@@ -274,24 +274,24 @@ class RosEpisodeEvaluator:
         self.flown.append({"start": None if fly.start_state is None else fly.start_state.tolist(),
                            "cost": cost, "reason": fly.reason, "worst_excess": fly.worst_excess()})
         key = weights_key(q, r)
-        self.aborts.pop(key, None), self.abort_excess.pop(key, None)  # a set flown again: its latest
         if fly.reason is not None:
             self.aborts[key], self.abort_excess[key] = str(fly.reason), fly.worst_excess()
             self.abort_total += 1
-        elif self._best is None or cost < self._best[0]:
+            return cost
+        self.aborts.pop(key, None)  # a set flown again: its latest episode counts
+        self.abort_excess.pop(key, None)
+        if self._best is None or cost < self._best[0]:
             self._best = (cost, np.asarray(q, float).copy(), np.asarray(r, float).copy())
         return cost
 
     def _recover(self, fly: FlyBackEpisode, start: np.ndarray) -> None:
-        """Wait until the aborted ``fly`` has settled at ``start`` again; VehicleNotRecovered
-        after ``episode_timeout`` wall s."""
+        """Wait until the aborted ``fly`` settled at ``start`` again (else VehicleNotRecovered)."""
         try:
             self._wait_phase(fly, (RECOVERED,), start)
         except EvaluationFailed:
-            raise VehicleNotRecovered(
-                f"the safe weights did not bring the vehicle back to {start.tolist()} within "
-                f"{self.episode_timeout} s after the abort ({fly.reason}; worst excess "
-                f"{fly.worst_excess():.1%}): the run ends") from None
+            raise VehicleNotRecovered(f"the safe weights did not bring the vehicle back to {start.tolist()} "
+                                      f"within {self.episode_timeout} s after the abort ({fly.reason}; worst "
+                                      f"excess {fly.worst_excess():.1%}): the run ends") from None
 
 
 def weights_key(q: np.ndarray, r: np.ndarray) -> tuple[float, ...]:
