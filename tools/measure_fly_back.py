@@ -11,10 +11,16 @@ records ``odom`` in-process, and prints one JSON object:
   late, bunched realtime ticks exceed without any teleport);
 - ``episodes``, ``start_max_m``, ``start_max_mps``: every episode's t = 0 offset from its start
   pose at rest (the tuner's ``fly_back episode`` log lines);
-- ``aborts``, ``abort_excess_max``: envelope breaches and the largest relative excess over the
-  envelope of the state that triggered one (0.1 = 10 %).
+- ``aborts``, ``abort_reasons``, ``abort_excess`` (per abort), ``abort_excess_max``: envelope
+  breaches, why, and the worst relative excess over the envelope of each aborted episode, the
+  states after the abort included until the vehicle settled at the start again (0.1 = 10 %:
+  the goal is every one <= 0.1); ``abort_state_excess``: the excess of the state that
+  triggered each abort (0 for a predicted breach); ``odom_abort_excess``: the same worst
+  excess computed here from the recorded odometry (1 s before the abort to the recovery).
 
-Example: ``python tools/measure_fly_back.py --iterations 20 --steps 30 --out runs/fly_back``.
+The bringup's output streams to ``<out>/bringup.log``, the recorded odometry goes to
+``<out>/odom.npz`` (``stamps`` ns, ``states`` (n, 12)). Example:
+``python tools/measure_fly_back.py --iterations 19 --steps 30 --max-speed 4 --max-tilt 0.6``.
 """
 from __future__ import annotations
 
@@ -30,6 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_mpc_ros.core.experiments.safety_envelope import DEFAULT_LATENCY, SafetyEnvelope
+
+#: the run's geofence (m), a box around the paper's start and target
+GEOFENCE = (-15.0, 15.0)
+
 
 def _params(path: Path, args: argparse.Namespace) -> None:
     import yaml
@@ -38,7 +49,8 @@ def _params(path: Path, args: argparse.Namespace) -> None:
         "max_iterations": args.iterations, "episode_steps": args.steps, "settle_time": args.settle_time,
         "plots": False, "episode_timeout": 120.0, "max_attempts": 3, "seed": args.seed,
         "max_speed": args.max_speed, "max_tilt": args.max_tilt,
-        "geofence_min": [-15.0, -15.0, -15.0], "geofence_max": [15.0, 15.0, 15.0]}}}))
+        "envelope_lookahead": args.lookahead, "envelope_latency": args.latency,
+        "geofence_min": [GEOFENCE[0]] * 3, "geofence_max": [GEOFENCE[1]] * 3}}}))
 
 
 def _record(domain: int, stop: threading.Event, out: list) -> None:
@@ -65,8 +77,23 @@ def _record(domain: int, stop: threading.Event, out: list) -> None:
     ctx.try_shutdown()
 
 
-def analyse(odom: list, text: str, period: float = 0.1) -> dict:
-    """The numbers of the module docstring from recorded (stamp ns, state) and the log text."""
+def odom_abort_excess(odom: list, text: str, envelope: SafetyEnvelope) -> list[float]:
+    """Per abort, the worst excess over ``envelope`` of the recorded odometry from 1 s before the
+    abort's WARN line to its ``until recovered`` line (the realtime plant stamps wall time, as
+    the log does): an independent check of the tuner's own ``worst excess``."""
+    stamps = np.array([s for s, _ in odom], dtype=float) * 1e-9
+    times = re.findall(r"\[WARN\] \[([0-9.]+)\] \[fala_tuner\]: episode aborted \(.*\); flying back", text)
+    ends = re.findall(r"\[INFO\] \[([0-9.]+)\] \[fala_tuner\]: fly_back episode: .* until recovered", text)
+    out = []
+    for t0, t1 in zip(times, ends, strict=False):
+        inside = np.flatnonzero((stamps >= float(t0) - 1.0) & (stamps <= float(t1)))
+        out.append(round(max((envelope.worst_excess(odom[k][1]) for k in inside), default=0.0), 4))
+    return out
+
+
+def analyse(odom: list, text: str, period: float = 0.1, envelope: SafetyEnvelope | None = None) -> dict:
+    """The numbers of the module docstring from recorded (stamp ns, state) and the log text;
+    ``odom_abort_excess`` (:func:`odom_abort_excess`) with the run's ``envelope``."""
     odom = sorted({s: x for s, x in odom}.items())
     jumps, worst, stamp_jumps = 0, 0.0, 0
     for (s0, x0), (s1, x1) in zip(odom, odom[1:], strict=False):
@@ -80,12 +107,18 @@ def analyse(odom: list, text: str, period: float = 0.1) -> dict:
         jumps += d > reach
         stamp_jumps += d > 1.5 * speed * dt + 1e-3
     starts = [(float(a), float(b)) for a, b in re.findall(r"start ([0-9.]+) m / ([0-9.]+) m/s off", text)]
-    excess = [float(e) for e in re.findall(r"aborted at excess ([0-9.]+)", text)]
+    aborts = re.findall(r"aborted at excess ([0-9.a-z]+), worst excess ([0-9.a-z]+) until recovered "
+                        r"\((.*)\)$", text, re.MULTILINE)
+    excess = [float(w) for _, w, _ in aborts]
     return {"odom_messages": len(odom), "odom_jumps": int(jumps), "stamp_step_jumps": int(stamp_jumps),
             "jump_ratio_max": round(worst, 3),
             "episodes": len(starts), "start_max_m": max((a for a, _ in starts), default=None),
             "start_max_mps": max((b for _, b in starts), default=None),
-            "aborts": len(excess), "abort_excess_max": max(excess, default=0.0)}
+            "aborts": len(aborts), "abort_reasons": [why for _, _, why in aborts],
+            "abort_state_excess": [float(a) for a, _, _ in aborts], "abort_excess": excess,
+            "abort_excess_max": max(excess, default=0.0),
+            "odom_abort_excess": [] if envelope is None else odom_abort_excess(odom, text, envelope),
+            "recovery_failed": "did not bring the vehicle back" in text}
 
 
 def main() -> int:
@@ -95,6 +128,8 @@ def main() -> int:
     p.add_argument("--settle-time", type=float, default=0.5)
     p.add_argument("--max-speed", type=float, default=4.0)
     p.add_argument("--max-tilt", type=float, default=0.6)
+    p.add_argument("--lookahead", type=float, default=-1.0, help="envelope_lookahead s (< 0: auto)")
+    p.add_argument("--latency", type=float, default=DEFAULT_LATENCY, help="envelope_latency s")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "77")))
     p.add_argument("--out", default="runs/fly_back")
@@ -108,14 +143,20 @@ def main() -> int:
     stop = threading.Event()
     rec = threading.Thread(target=_record, args=(args.domain, stop, odom), daemon=True)
     rec.start()
-    res = subprocess.run([sys.executable, "-m", "quad_mpc_ros.cli", "bringup", "--tune", "--mode", "realtime",
-                          "--episode-reset", "fly_back", "--tuner-params", str(out / "tuner.yaml"),
-                          "--tune-out", str(out / "tune")], env=env, capture_output=True, text=True)
+    with open(out / "bringup.log", "w") as log:
+        res = subprocess.run([sys.executable, "-m", "quad_mpc_ros.cli", "bringup", "--tune", "--mode",
+                              "realtime", "--episode-reset", "fly_back", "--tuner-params",
+                              str(out / "tuner.yaml"), "--tune-out", str(out / "tune")], env=env,
+                             stdout=log, stderr=subprocess.STDOUT, text=True)
     stop.set()
     rec.join(10)
-    text = res.stdout + res.stderr
-    (out / "bringup.log").write_text(text)
-    result = {"exit": res.returncode, **analyse(odom, text)}
+    text = (out / "bringup.log").read_text()
+    if odom:  # for a closer look: stamps (ns) and states (12,)
+        np.savez_compressed(out / "odom.npz", stamps=np.array([s for s, _ in odom], dtype=np.int64),
+                            states=np.array([x for _, x in odom]))
+    envelope = SafetyEnvelope((GEOFENCE[0],) * 3, (GEOFENCE[1],) * 3, max_tilt=args.max_tilt,
+                              max_speed=args.max_speed)  # min_altitude and max_rate: the tuner's defaults
+    result = {"exit": res.returncode, **analyse(odom, text, envelope=envelope)}
     print(json.dumps(result))
     return 0 if res.returncode == 0 else 1
 
