@@ -351,3 +351,24 @@ def test_command_rate_answers_the_newest_odometry_from_a_timer(ros):
     want = MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r).solve(_state(), np.zeros(4)).u
     for ns in stamps:
         np.testing.assert_allclose(_u(probe.cmd.by_stamp[ns]), want, rtol=1e-9, atol=1e-9)
+
+
+def test_latency_compensation_answers_the_state_predicted_by_the_odometry_age(ros):
+    """``latency_compensation``: the node plans from the state predicted by the odometry's age
+    on its clock (here clipped to ``max_latency``: the stamps are sim-time-small, the node's
+    clock is wall time), as the core loop does; without it the answer is the plain MPC's."""
+    from quad_mpc_ros.core.control.control_loop import GuidanceLoop, LatencyOptions
+    from quad_mpc_ros.core.control.trajectory import GuidanceTarget
+
+    params = {"latency_compensation": True, "compute_time": 0.0, "max_latency": 0.2, "target": [0.0] * 4}
+    probe = MpcProbe(ros, ros.start_node("mpc_node", params=params))
+    x = _state()
+    cmd, _, _ = probe.send_state(x)  # stamped DT_NS: 0.1 s after the epoch
+    source = GuidanceTarget(20.0, P.dt, P.horizon, "world")
+    source.set_goal([0.0] * 4)
+    twin = GuidanceLoop(MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r), source,
+                        latency=LatencyOptions(enabled=True, compute_time=0.0, max_age=0.2))
+    want = twin.step(x, x[6:9].tolist(), x[9:12].tolist(), DT_NS, now_ns=DT_NS + 10**12).u
+    np.testing.assert_allclose(_u(cmd), want, rtol=1e-9, atol=1e-9)
+    plain = MPC(P, PAPER_LEARNED.q, PAPER_LEARNED.r).solve(x, np.zeros(4)).u
+    assert np.max(np.abs(_u(cmd) - plain)) > 1e-3  # 0.2 s ahead at 0.45 m/s: another answer
