@@ -6,10 +6,14 @@ The driver stands where a vehicle driver stands (best-effort ``odom``, ``cmd/wre
 in lockstep; mpc_node gets the vehicle's model from its vehicle file (config/vehicles/) as parameters
 and only its public interface is used: it holds the start, flies a 1 m ``setpoint`` step, and
 after ``reset`` the driver is back at step 0 at the start. In realtime mode the driver applies
-the latest valid wrench (hover without one) and rejects a non-finite one. Skipped without RotorPy.
+the latest valid wrench (hover without one) and rejects a non-finite one; with ``odom_rate`` it
+streams at that rate on a jittered schedule while mpc_node holds and steps the vehicle. The pure
+parts (the sample clock, RotorPy over a measured interval, the constant external force) are
+checked without ROS. Skipped without RotorPy.
 """
 from __future__ import annotations
 
+import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -22,17 +26,84 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from quad_mpc_ros import names
+from quad_mpc_ros.core.model.sampling import SamplingSpec, schedule_times
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
 from quad_mpc_ros.sim import rotorpy_plant as rp
 from ros_helpers import NodeProcess, RosTestEnv, _param_literal
-
-pytestmark = pytest.mark.ros
 
 REPO = Path(__file__).resolve().parent.parent
 DRIVER = REPO / "tools" / "rotorpy_driver.py"
 NS = "/rp1"
 START = (0.0, 0.0, 1.0)
 GOAL = (1.0, 0.0, 1.0)
+
+
+def _driver_module():
+    """tools/rotorpy_driver.py imported as a module (it is a script, not in the package)."""
+    spec = importlib.util.spec_from_file_location("rotorpy_driver", DRIVER)
+    assert spec is not None and spec.loader is not None
+    module = sys.modules.setdefault("rotorpy_driver", importlib.util.module_from_spec(spec))
+    if not hasattr(module, "SampleClock"):
+        spec.loader.exec_module(module)  # registered first: its dataclasses look their module up
+    return module
+
+
+def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
+    """SampleClock: waits to each sample's schedule time from the start; a late wake-up is a
+    longer measured interval; a stall moves the schedule's clock on (no burst)."""
+    clock_type = _driver_module().SampleClock
+    spec = SamplingSpec(50.0, jitter=0.5, dropout=0.1, seed=4)
+    start = 10_000_000_000
+    clock = clock_type(spec, start)
+    times = schedule_times(spec, 5.0)  # the published samples' schedule times
+    now, published = start, [0.0]
+    for _ in range(99):  # the timer fires exactly when asked
+        now += clock.arm(now)
+        assert clock.take(now) == pytest.approx(clock.schedule.spec.period, rel=0.51)
+        if clock.published:
+            published.append((now - start) * 1e-9)
+    n = len(published)
+    np.testing.assert_allclose(published, times[:n], atol=1e-9)
+    wait = clock.arm(now)
+    late = now + wait + 300_000_000  # woke 0.3 s late: one long interval, measured
+    assert clock.take(late) == pytest.approx((late - now) * 1e-9)
+    assert clock.arm(late) == 1  # the next sample was due during the stall: at once
+    nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
+    assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
+    assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken
+
+
+def test_rotorpy_advances_a_measured_interval_and_feels_a_constant_external_force():
+    pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
+    params = rp.vehicle_params("hummingbird")
+    hover = float(params["mass"]) * rp.ROTORPY_G
+    force = np.array([0.3, -0.2, 0.0])
+    plant = rp.RotorPyPlant(params, 0.01, aero=False, external_force=force)
+    plant.reset(START)
+    for h in (0.013, 0.004, 0.0, 0.0271, 0.02):  # measured intervals: ceil(h / sim_dt) steps
+        plant.advance(hover, np.zeros(3), h)
+    t = 0.013 + 0.004 + 0.0271 + 0.02
+    assert plant.t == pytest.approx(t)
+    # level, hover thrust: only the external force accelerates it, x = x0 + F t^2 / (2 m)
+    np.testing.assert_allclose(plant.position(), np.array(START) + force * t * t / (2 * params["mass"]),
+                               atol=1e-9)
+    twin = rp.RotorPyPlant(params, 0.01, aero=False, external_force=force)
+    twin.reset(START)
+    for _ in range(3):  # a multiple of sim_dt: exactly the fixed steps
+        twin.step_ctbm(hover, np.zeros(3))
+    plant.reset(START)
+    plant.advance(hover, np.zeros(3), 0.03)
+    np.testing.assert_array_equal(plant.position(), twin.position())
+    with pytest.raises(ValueError):
+        plant.advance(hover, np.zeros(3), -0.01)
+
+
+def test_driver_rejects_an_odometry_schedule_in_lockstep(ros):
+    """The schedule's checks are plant_node's: odom_rate in lockstep ends the driver (exit 1)."""
+    pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
+    driver = _start_driver(ros, {"mode": "lockstep", "odom_rate": 50.0})
+    assert driver.wait(timeout=60) == 1
+    assert "applies to realtime mode only" in driver.output()
 
 
 def _start_driver(ros: RosTestEnv, params: dict) -> NodeProcess:
@@ -126,3 +197,43 @@ def test_realtime_driver_applies_the_latest_wrench_and_rejects_a_non_finite_one(
     wrench.publish(up)
     ros.spin_until(lambda: odom[-1][1][2] > START[2] + 0.05, 30, "a climb", driver.output)
     assert driver.stop() == 0
+
+
+def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_steps_it(ros, tmp_path):
+    """Realtime at odom_rate 50 with ±50 % jitter: the stamps (node clock) come at about 50 Hz
+    with irregular intervals; mpc_node (offset-free, wall clock) holds the start and flies a
+    1 m setpoint step there."""
+    pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
+    qp = resolve_vehicle("hummingbird").params()
+    driver = _start_driver(ros, {"vehicle": "hummingbird", "mode": "realtime",
+                                 "initial_position": list(START), "odom_rate": 50.0, "odom_jitter": 0.5, "odom_seed": 3})
+    mpc = ros.start_node("mpc_node", params={**rp.mpc_node_parameters(qp), "use_sim_time": False,
+                                             "offset_free": True, "publish_path": False,
+                                             "publish_markers": False},
+                         ros_args=["-r", f"__ns:={NS}"])
+    logs = lambda: f"--- driver\n{driver.output()}\n--- mpc_node\n{mpc.output()}"  # noqa: E731
+    node = ros.node("probe")
+    odom: list[tuple[int, np.ndarray]] = []
+    commands: list[int] = []
+    node.create_subscription(Odometry, f"{NS}/odom", lambda m: odom.append(
+        (_stamp_ns(m), np.array([m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]))),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(WrenchStamped, f"{NS}/cmd/wrench", lambda m: commands.append(_stamp_ns(m)), 100)
+    setpoint = node.create_publisher(PoseStamped, f"{NS}/setpoint", 10)
+    ros.spin_until(lambda: len(commands) >= 5 and setpoint.get_subscription_count() >= 1, 60,
+                   "mpc_node answering the driver", logs)
+    first = len(odom)
+    ros.spin_until(lambda: len(odom) - first >= 100, 30, "100 samples", logs)
+    stamps = np.array([s for s, _ in odom[first:]])
+    h = np.diff(stamps) * 1e-9
+    assert np.all(h > 0)
+    assert 35.0 < len(h) / h.sum() < 55.0, h  # about 50 Hz (a loaded machine may lag a little)
+    assert np.percentile(h, 10) < 0.016 and np.percentile(h, 90) > 0.024, h  # jittered, not 20 ms ticks
+    assert max(np.linalg.norm(p - START) for _, p in odom) < 0.02, logs()  # held the start
+    msg = PoseStamped()
+    msg.header.frame_id = "world"
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = GOAL
+    setpoint.publish(msg)
+    ros.spin_until(lambda: np.linalg.norm(odom[-1][1] - GOAL) < 0.05, 30, "the 1 m step flown", logs)
+    assert "rejected" not in driver.output()
+    assert driver.stop() == 0 and mpc.stop() == 0, logs()

@@ -24,14 +24,23 @@ stamped k*dt; the driver publishes it, waits for the command stamped k*dt, holds
 (``dt / sim_dt`` RotorPy steps) and publishes k+1; a missing command is retried
 ``max_retries`` times, then the last one is held. ``realtime``: a wall timer steps RotorPy every
 ``sim_dt`` with the latest command (older than ``command_timeout``: hover thrust, zero moments)
-and publishes odometry every dt, stamped with the node clock.
+and publishes odometry every dt, stamped with the node clock. With ``odom_rate`` > 0 (realtime
+only) the samples follow a core.model.sampling schedule instead, with plant_node's parameters
+and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_gap`` s at
+``odom_gap_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
+node-clock interval since the previous one with the held command (RotorPy steps of at most
+``sim_dt``), is stamped with its node-clock time, and is published unless the schedule loses it;
+the timer is re-armed per sample for the next one's schedule time (:class:`SampleClock`, as
+plant_node does), so a late wake-up is a longer interval, never a wrong stamp or a slower stream.
 
 Parameters (read-only): ``vehicle`` (hummingbird | crazyflie), ``mode``, ``dt`` (0.1 s),
 ``sim_dt`` (0.01 s), ``initial_position`` ([0, 0, 1] m), ``initial_yaw`` (rad), ``wind`` (world
-wind velocity, m/s: RotorPy's ConstantWind), ``mass_scale`` (RotorPy mass / published mass),
+wind velocity, m/s: RotorPy's ConstantWind, through its drag model), ``wind_force`` (a constant
+world-frame force on the vehicle, N, not known to the MPC: plant_node's parameter, so the force a
+disturbance estimate should find is known), ``mass_scale`` (RotorPy mass / published mass),
 ``aero`` (true), ``command_timeout`` (0.5 wall s), ``max_retries`` (2), ``max_steps`` (0 = never
 pause), ``min_subscribers`` (0), ``publish_clock`` (true), ``odom_reliable`` (false),
-``world_frame`` (world), ``body_frame`` (base_link).
+``world_frame`` (world), ``body_frame`` (base_link), ``odom_*`` (above; 0 = off).
 """
 from __future__ import annotations
 
@@ -58,7 +67,10 @@ from std_srvs.srv import Trigger
 from quad_mpc_ros import names
 from quad_mpc_ros.core.control.lockstep import Action, CommandHold, Lockstep, LockstepConfig, Phase, Verdict
 from quad_mpc_ros.core.control.weights import parameter_key
+from quad_mpc_ros.core.model.sampling import SampleSchedule, SamplingSpec
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+from quad_mpc_ros.nodes.parameters import NodeParameters
+from quad_mpc_ros.nodes.plant_parameters import sampling
 from quad_mpc_ros.nodes.process import NodeProgram, run_node
 from quad_mpc_ros.sim import rotorpy_plant as rp
 
@@ -96,6 +108,7 @@ class DriverConfig:
     initial_position: tuple[float, float, float]
     initial_yaw: float
     wind: tuple[float, float, float]
+    wind_force: tuple[float, float, float]
     mass_scale: float
     aero: bool
     lockstep: LockstepConfig
@@ -103,6 +116,7 @@ class DriverConfig:
     odom_reliable: bool
     world_frame: str
     body_frame: str
+    sampling: SamplingSpec | None = None  # realtime odometry schedule; None: one sample per dt
 
     @property
     def substeps(self) -> int:
@@ -115,13 +129,15 @@ class DriverConfig:
 
 _DEFAULTS: dict[str, Any] = {
     "vehicle": "hummingbird", "mode": "lockstep", "dt": 0.1, "sim_dt": 0.01,
-    "initial_position": [0.0, 0.0, 1.0], "initial_yaw": 0.0, "wind": [0.0, 0.0, 0.0], "mass_scale": 1.0,
-    "aero": True, "command_timeout": 0.5, "max_retries": 2, "max_steps": 0, "min_subscribers": 0,
+    "initial_position": [0.0, 0.0, 1.0], "initial_yaw": 0.0, "wind": [0.0, 0.0, 0.0],
+    "wind_force": [0.0, 0.0, 0.0], "mass_scale": 1.0, "aero": True, "command_timeout": 0.5,
+    "max_retries": 2, "max_steps": 0, "min_subscribers": 0,
     "publish_clock": True, "odom_reliable": False, "world_frame": "world", "body_frame": "base_link"}
 
 
 def declare(node: Node) -> DriverConfig:
-    """Declare the parameters and check them; ValueError naming the bad one."""
+    """Declare the parameters and check them; ValueError naming the bad one (the odometry
+    schedule's: plant_parameters.sampling, a ConfigError)."""
     v = {name: node.declare_parameter(name, default).value for name, default in _DEFAULTS.items()}
     if v["vehicle"] not in rp.VEHICLES:
         raise ValueError(f"parameter 'vehicle' must be one of {sorted(rp.VEHICLES)}, got {v['vehicle']!r}")
@@ -132,7 +148,7 @@ def declare(node: Node) -> DriverConfig:
         if not (math.isfinite(floats[k]) and floats[k] > 0):
             raise ValueError(f"parameter '{k}' must be finite and > 0, got {v[k]!r}")
     vectors = {}
-    for k in ("initial_position", "wind"):
+    for k in ("initial_position", "wind", "wind_force"):
         a = np.asarray(v[k], dtype=float)
         if a.shape != (3,) or not np.all(np.isfinite(a)):
             raise ValueError(f"parameter '{k}' must be 3 finite numbers, got {v[k]!r}")
@@ -141,10 +157,44 @@ def declare(node: Node) -> DriverConfig:
                               int(v["max_retries"]), int(v["max_steps"]), int(v["min_subscribers"]))
     cfg = DriverConfig(str(v["vehicle"]), str(v["mode"]), floats["dt"], floats["sim_dt"],
                        vectors["initial_position"], floats["initial_yaw"], vectors["wind"],
-                       floats["mass_scale"], bool(v["aero"]), lockstep, bool(v["publish_clock"]),
-                       bool(v["odom_reliable"]), str(v["world_frame"]), str(v["body_frame"]))
+                       vectors["wind_force"], floats["mass_scale"], bool(v["aero"]), lockstep,
+                       bool(v["publish_clock"]), bool(v["odom_reliable"]), str(v["world_frame"]),
+                       str(v["body_frame"]), sampling(NodeParameters(node), str(v["mode"])))
     _ = cfg.substeps  # checked now
     return cfg
+
+
+class SampleClock:
+    """When the samples of ``spec`` fall on a clock that started at ``start_ns`` (ns), and the
+    intervals between the samples actually taken (plant_node's re-armed timer, in pure form).
+
+    :meth:`arm` draws the next sample and says how long to wait for its schedule time;
+    :meth:`take` measures the interval since the previous sample taken.
+    """
+
+    def __init__(self, spec: SamplingSpec, start_ns: int) -> None:
+        self.schedule = SampleSchedule(spec)
+        self.t0_ns = self.last_ns = int(start_ns)
+        self.published = True  # of the sample armed last (sample 0: always)
+
+    def arm(self, now_ns: int) -> int:
+        """Draw the next sample (:attr:`published` says if it is published); ns (>= 1) from
+        ``now_ns`` to its schedule time. A sample already due is taken at once and the
+        schedule's clock moves on to now: a stall is never caught up by a burst."""
+        _, self.published = self.schedule.next()
+        wait = self.t0_ns + round(self.schedule.time * 1e9) - int(now_ns)
+        if wait < 0:
+            self.t0_ns -= wait
+        return max(1, wait)
+
+    def take(self, now_ns: int) -> float:
+        """Seconds since the previous sample taken, which ``now_ns`` becomes; 0 (and no
+        sample taken) for a clock that did not move forward."""
+        interval = (int(now_ns) - self.last_ns) * 1e-9
+        if interval <= 0.0:
+            return 0.0
+        self.last_ns = int(now_ns)
+        return interval
 
 
 class RotorPyDriver(Node):
@@ -155,7 +205,8 @@ class RotorPyDriver(Node):
         self.cfg = declare(self)
         params = rp.with_mass_scale(rp.vehicle_params(self.cfg.vehicle), self.cfg.mass_scale)
         wind = rp.constant_wind(self.cfg.wind) if any(self.cfg.wind) else None
-        self.plant = rp.RotorPyPlant(params, self.cfg.sim_dt, wind, self.cfg.aero)
+        self.plant = rp.RotorPyPlant(params, self.cfg.sim_dt, wind, self.cfg.aero,
+                                     external_force=self.cfg.wind_force)
         self.hover = (float(params["mass"]) * rp.ROTORPY_G, np.zeros(3))
         self.lockstep = Lockstep(self.cfg.lockstep)
         self.rejected_commands, self._diverged_logged, self._ticks = 0, False, 0
@@ -168,14 +219,20 @@ class RotorPyDriver(Node):
         self._cmd_sub = self.create_subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS)
         self.create_service(Trigger, names.RESET, self._on_reset)
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
+        self._samples: SampleClock | None = None
         if lockstep:
             self.create_timer(min(0.05, self.cfg.lockstep.command_timeout / 2.0), self._tick, clock=steady)
-        else:
+        elif self.cfg.sampling is None:
             self.create_timer(self.cfg.sim_dt, self._realtime_tick, clock=steady)
+        else:  # re-armed per sample by _arm_sample
+            self._sample_timer = self.create_timer(self.cfg.sampling.period, self._sample_tick, clock=steady)
+        s = self.cfg.sampling
         self.get_logger().info(
-            f"RotorPy {self.cfg.vehicle} (mass x {self.cfg.mass_scale}, wind {list(self.cfg.wind)} m/s, aero "
-            f"{self.cfg.aero}), {self.cfg.mode}, dt {self.cfg.dt} s, sim_dt {self.cfg.sim_dt} s, start "
-            f"{list(self.cfg.initial_position)}")
+            f"RotorPy {self.cfg.vehicle} (mass x {self.cfg.mass_scale}, wind {list(self.cfg.wind)} m/s, "
+            f"wind force {list(self.cfg.wind_force)} N, aero {self.cfg.aero}), {self.cfg.mode}, dt "
+            f"{self.cfg.dt} s, sim_dt {self.cfg.sim_dt} s, start {list(self.cfg.initial_position)}"
+            + ("" if s is None else f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out "
+               f"{s.dropout:g}, gap {s.gap:g} s at {s.gap_at:g} s, seed {s.seed})"))
         self._start_episode()
 
     # -- episode ---------------------------------------------------------------------------
@@ -187,8 +244,12 @@ class RotorPyDriver(Node):
         self.lockstep.reset()
         if self.cfg.mode == "lockstep":
             self._offer()
-        else:
-            self._publish(self.get_clock().now().to_msg())
+            return
+        now = self.get_clock().now()
+        self._publish(now.to_msg())
+        if self.cfg.sampling is not None:  # sample 0 of a new schedule
+            self._samples = SampleClock(self.cfg.sampling, now.nanoseconds)
+            self._arm_sample(self._samples, now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:
         return self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count()
@@ -211,6 +272,10 @@ class RotorPyDriver(Node):
         thrust, moment = self._command
         for _ in range(steps):
             self.plant.step_ctbm(thrust, moment)
+        self._check_finite()
+
+    def _check_finite(self) -> None:
+        """Log once (per episode) that RotorPy's state became non-finite."""
         if not self.plant.finite() and not self._diverged_logged:
             self.get_logger().error("RotorPy state became non-finite (diverging controller?); call reset")
             self._diverged_logged = True
@@ -270,6 +335,30 @@ class RotorPyDriver(Node):
         self._ticks += 1
         if self._ticks % self.cfg.substeps == 0:
             self._publish(self.get_clock().now().to_msg())
+
+    def _arm_sample(self, samples: SampleClock, now_ns: int) -> None:
+        """The timer fires at the next sample's schedule time (:meth:`SampleClock.arm`)."""
+        self._sample_timer.timer_period_ns = samples.arm(now_ns)
+        self._sample_timer.reset()  # next call: now + the new period
+
+    def _sample_tick(self) -> None:
+        """A sample of the odometry schedule: integrate the measured interval with the held
+        command, publish it unless the schedule loses it, arm the next one."""
+        samples = self._samples
+        if samples is None:
+            return
+        now = self.get_clock().now()
+        command, became_stale = self._hold.current(time.monotonic())
+        if became_stale:
+            self.get_logger().warn("no valid command within command_timeout: hover thrust, zero moments")
+        self._command = command
+        interval = samples.take(now.nanoseconds)
+        if interval > 0.0:  # a clock that stepped back: no time passed for the vehicle
+            self.plant.advance(command[0], command[1], interval)
+            self._check_finite()
+        if samples.published:
+            self._publish(now.to_msg())
+        self._arm_sample(samples, now.nanoseconds)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.cfg.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):

@@ -272,12 +272,16 @@ class RotorPyPlant:
     ``mass`` for a mass error); sim_dt: one step (s); wind: a RotorPy wind profile (default: no
     wind), asked before each step at the step's start as RotorPy's ``simulate`` does; aero:
     RotorPy's aerodynamic forces; integrator_kwargs: for ``scipy.integrate.solve_ivp`` (RotorPy's
-    default: RK45). Starts at rest at the origin with the rotors at hover speed (:meth:`reset`).
-    Raises RotorPyMissingError without RotorPy, ValidationError for a bad ``sim_dt``.
+    default: RK45); external_force: a constant world-frame force (3,) N on the vehicle (e.g. a
+    known wind force, which RotorPy's wind profiles, velocities, give only through its drag
+    model; default none). Starts at rest at the origin with the rotors at hover speed
+    (:meth:`reset`). Raises RotorPyMissingError without RotorPy, ValidationError for a bad
+    ``sim_dt`` or force.
     """
 
     def __init__(self, params: Mapping[str, Any], sim_dt: float = 0.01, wind: WindProfile | None = None,
-                 aero: bool = True, integrator_kwargs: Mapping[str, Any] | None = None) -> None:
+                 aero: bool = True, integrator_kwargs: Mapping[str, Any] | None = None,
+                 external_force: frames.Vector | None = None) -> None:
         multirotor = import_rotorpy("rotorpy.vehicles.multirotor")
         self.params = copy.deepcopy(dict(params))
         self.sim_dt = finite_float(sim_dt, "sim_dt", strictly_positive=True)
@@ -287,6 +291,11 @@ class RotorPyPlant:
                                                      self.params["num_rotors"]),
             control_abstraction="cmd_ctbm", aero=aero,
             integrator_kwargs=None if integrator_kwargs is None else dict(integrator_kwargs))
+        self.external_force = (np.zeros(3) if external_force is None
+                               else finite_array(external_force, (3,), "external force"))
+        # RotorPy's equations of motion have one constant world-frame force, the weight
+        # (v_dot = (weight + R F_body) / m): a constant external force is added to it
+        self.vehicle.weight = np.asarray(self.vehicle.weight, dtype=float) + self.external_force
         self.t = 0.0
         self.state: dict[str, np.ndarray] = {}
         self.reset()
@@ -312,6 +321,19 @@ class RotorPyPlant:
         control = {"cmd_thrust": float(thrust), "cmd_moment": np.asarray(moment, dtype=float)}
         self.state = self.vehicle.step(self.state, control, self.sim_dt)
         self.t += self.sim_dt
+        return self.state
+
+    def advance(self, thrust: float, moment: frames.Vector, duration: float) -> dict[str, np.ndarray]:
+        """Advance ``duration`` s (>= 0, e.g. a measured interval) with collective thrust (N) and
+        body moment (3,) N m held, in ceil(duration / sim_dt) equal RotorPy steps (none for 0);
+        returns the new state. Raises ValidationError for a negative or non-finite duration."""
+        d = finite_float(duration, "duration", minimum=0.0)
+        n = math.ceil(d / self.sim_dt - 1e-9) if d > 0.0 else 0
+        control = {"cmd_thrust": float(thrust), "cmd_moment": np.asarray(moment, dtype=float)}
+        for _ in range(n):
+            self.state["wind"] = self._wind_at(self.t)
+            self.state = self.vehicle.step(self.state, control, d / n)
+            self.t += d / n
         return self.state
 
     def step(self, u: frames.Vector, arm_length: float) -> dict[str, np.ndarray]:
