@@ -206,7 +206,8 @@ def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_ste
     pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
     qp = resolve_vehicle("hummingbird").params()
     driver = _start_driver(ros, {"vehicle": "hummingbird", "mode": "realtime",
-                                 "initial_position": list(START), "odom_rate": 50.0, "odom_jitter": 0.5, "odom_seed": 3})
+                                 "initial_position": list(START), "odom_rate": 50.0,
+                                 "odom_jitter": 0.5, "odom_seed": 3})
     mpc = ros.start_node("mpc_node", params={**rp.mpc_node_parameters(qp), "use_sim_time": False,
                                              "offset_free": True, "publish_path": False,
                                              "publish_markers": False},
