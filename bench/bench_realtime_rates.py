@@ -13,8 +13,17 @@ to the setpoint at the end), max tilt after the step, d̂ against the wind (|d̂
 odometry rate achieved and the fraction of its messages answered by a command. The gap case
 starts its 0.5 s gap 8 s after the step (in the plant's schedule time).
 
-Run: ``python bench/bench_realtime_rates.py [--quick] [--cases 10,50] [--json out.json]``;
-prints a markdown table (each row against the 10 Hz = 1/dt row of the same run).
+``--plant rotorpy``: the plant process is tools/rotorpy_driver.py instead (RotorPy's
+Hummingbird, its own vehicle data and aerodynamics, ``realtime`` with the same ``odom_*``
+parameters, RotorPy integrated over each measured interval) and ``mpc_node`` reads the
+parameter file the driver prints (``--mpc-params hummingbird``: the project's vehicle file).
+The wind is again a constant world-frame force the MPC is not told (the driver's
+``wind_force``), scaled to the vehicle: 1 N x 0.5 kg / 1.79 kg = 0.279 N, the acceleration
+(0.56 m/s^2, a 3.2° lean) of 1 N on the project's vehicle, so d̂ is judged against a known force.
+
+Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--quick] [--cases 10,50]
+[--json out.json]``; prints a markdown table (each row against the 10 Hz = 1/dt row of the
+same run).
 """
 from __future__ import annotations
 
@@ -37,6 +46,9 @@ from bench_ros import _domain  # noqa: E402  (the bench folder's shared helpers)
 WIND = (1.0, 0.0, 0.0)
 GOAL = (1.0, 0.0, 0.0)
 GAP_AFTER_STEP = 8.0
+PLANTS = ("project", "rotorpy")
+DRIVER = HERE.parent / "tools" / "rotorpy_driver.py"
+ROTORPY_VEHICLE = "hummingbird"
 
 
 @dataclass(frozen=True)
@@ -61,13 +73,59 @@ CASES = {
 }
 
 
-def _node_argv(module: str, params: dict) -> list[str]:
+def _node_argv(module: str, params: dict, params_file: Path | None = None) -> list[str]:
+    """``module`` (a quad_mpc_ros.nodes module, or a script path ending in .py) with ``params``
+    (and a parameter file read first) as ``--ros-args``."""
     from quad_mpc_ros.suite import param_literal
 
-    argv = [sys.executable, "-m", f"quad_mpc_ros.nodes.{module}", "--ros-args"]
+    program = [module] if module.endswith(".py") else ["-m", f"quad_mpc_ros.nodes.{module}"]
+    argv = [sys.executable, *program, "--ros-args"]
+    if params_file is not None:
+        argv += ["--params-file", str(params_file)]
     for k, v in params.items():
         argv += ["-p", f"{k}:={param_literal(v)}"]
     return argv
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    """How one plant is flown: its process (program, parameters), the wind force on it (N,
+    world frame) and mpc_node's model parameter file (None: mpc_node's defaults, the project's)."""
+
+    program: str
+    params: dict
+    wind: tuple[float, float, float]
+    mpc_params_file: Path | None = None
+
+
+def wind_for(plant: str) -> tuple[float, float, float]:
+    """The wind force (N, along x) on ``plant``: 1 N on the project's vehicle, the same
+    acceleration on RotorPy's (module docstring)."""
+    if plant == "project":
+        return WIND
+    from quad_mpc_ros.core.model.params import QuadParams
+    from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+
+    scale = resolve_vehicle(ROTORPY_VEHICLE).params().m / QuadParams().m
+    return (WIND[0] * scale, WIND[1] * scale, WIND[2] * scale)
+
+
+def plant_setup(plant: str, logdir: Path) -> PlantSetup:
+    """The :class:`PlantSetup` of ``plant`` (:data:`PLANTS`); for RotorPy the driver writes
+    mpc_node's parameter file into ``logdir``. Raises RuntimeError if the driver cannot."""
+    wind = wind_for(plant)
+    common = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(wind)}
+    if plant == "project":
+        return PlantSetup("plant_node", common, wind)
+    out = subprocess.run([sys.executable, str(DRIVER), "--mpc-params", ROTORPY_VEHICLE],
+                         capture_output=True, text=True, timeout=120)
+    if out.returncode != 0:
+        raise RuntimeError(f"rotorpy_driver --mpc-params failed: {out.stderr[-400:]}")
+    path = logdir / f"{ROTORPY_VEHICLE}_mpc.yaml"
+    path.write_text(out.stdout)
+    # reliable odometry, as plant_node's (the probe records every message)
+    return PlantSetup(str(DRIVER), {**common, "vehicle": ROTORPY_VEHICLE, "odom_reliable": True},
+                      wind, path)
 
 
 class Probe:
@@ -127,8 +185,10 @@ class Probe:
         rclpy.shutdown()
 
 
-def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) -> dict:
-    """The case's figures from the samples stamped at or after the step ``t0_ns``."""
+def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int,
+            wind: tuple[float, float, float] = WIND) -> dict:
+    """The case's figures from the samples stamped at or after the step ``t0_ns``; d̂ against
+    the ``wind`` force (N)."""
     stamps = np.array(sorted(s for s in odom if s >= t0_ns))
     states = np.array([odom[s] for s in stamps])
     tilt = np.arccos(np.clip(np.cos(states[:, 3]) * np.cos(states[:, 4]), -1.0, 1.0))
@@ -138,13 +198,13 @@ def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) 
     return {"final_error_m": float(np.linalg.norm(states[-1, 0:3] - GOAL)),
             "max_tilt_deg": math.degrees(float(tilt.max())),
             "disturbance": d_last.tolist(),
-            "disturbance_rel_error": float(np.linalg.norm(d_last - WIND) / np.linalg.norm(WIND)),
+            "disturbance_rel_error": float(np.linalg.norm(d_last - wind) / np.linalg.norm(wind)),
             "messages": int(len(stamps)), "rate_hz": float(len(h) / h.sum()),
             "interval_p50_ms": 1e3 * float(np.median(h)), "interval_max_ms": 1e3 * float(h.max()),
             "answered": float(len(cmd.intersection(stamps.tolist())) / len(stamps))}
 
 
-def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
+def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup) -> dict:
     """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name.
     ``settle`` 0: the MPC's target is the setpoint from the start (the step and the wind begin
     together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample."""
@@ -154,17 +214,16 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
         target = list(GOAL) + [0.0] if settle == 0.0 else [0.0, 0.0, 0.0, 0.0]
         procs.append(_start(_node_argv("mpc_node", {
             "use_sim_time": False, "offset_free": True, "target": target, "publish_path": False,
-            "publish_markers": False}), logdir / "mpc.log"))
+            "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
-        plant = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(WIND),
-                 **case.plant}
+        plant = {**setup.params, **case.plant}
         if plant.get("odom_gap"):
             plant["odom_gap_at"] = settle + GAP_AFTER_STEP
-        procs.append(_start(_node_argv("plant_node", plant), logdir / "plant.log"))
+        procs.append(_start(_node_argv(setup.program, plant), logdir / "plant.log"))
         probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
         t0 = _step(probe, settle)
         probe.spin_until(lambda: probe.now_ns() - t0 > seconds * 1e9, seconds + 60, "the flight")
-        return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0)}
+        return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0, setup.wind)}
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -209,6 +268,8 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plant", choices=PLANTS, default="project",
+                    help="the plant process: plant_node or tools/rotorpy_driver.py (RotorPy)")
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
                     "(0: the step and the wind from the start)")
@@ -234,8 +295,9 @@ def main(argv: list[str] | None = None) -> int:
     logdir.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
+        setup = plant_setup(args.plant, logdir)
         for key in args.cases.split(","):
-            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir)
+            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir, setup)
             print(json.dumps(row), flush=True)
             rows.append(row)
     finally:

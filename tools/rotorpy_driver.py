@@ -358,7 +358,9 @@ class RotorPyDriver(Node):
             self._check_finite()
         if samples.published:
             self._publish(now.to_msg())
-        self._arm_sample(samples, now.nanoseconds)
+        # armed from the clock after the work: RotorPy takes milliseconds per sample, which the
+        # timer's reset (from now) would otherwise add to every interval
+        self._arm_sample(samples, self.get_clock().now().nanoseconds)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.cfg.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):
