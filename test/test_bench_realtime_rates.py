@@ -39,3 +39,30 @@ def test_analyse_reads_error_tilt_disturbance_rate_and_answers():
     assert r["answered"] == pytest.approx(90 / 101)
     table = bench.markdown([{"stream": bench.CASES["10"].name, **r}, {"stream": "x", **r}])
     assert table.count("\n") == 3 and "+0.0 µm" in table
+
+
+def test_rotorpy_plant_gets_the_same_wind_acceleration_and_the_drivers_mpc_model(tmp_path):
+    """--plant rotorpy: the driver as the plant process with a wind force of 1 N's acceleration
+    on the project's vehicle, mpc_node reading the parameter file the driver prints."""
+    import yaml
+
+    from quad_mpc_ros.core.control.weights import parameter_key
+    from quad_mpc_ros.core.model.params import QuadParams
+
+    setup = bench.plant_setup("rotorpy", tmp_path)
+    force = np.array(setup.wind)
+    assert force[0] / 0.5 == pytest.approx(bench.WIND[0] / QuadParams().m) and not force[1:].any()
+    assert setup.params["mode"] == "realtime" and setup.params["wind_force"] == list(setup.wind)
+    doc = yaml.safe_load(setup.mpc_params_file.read_text())[parameter_key()]["ros__parameters"]
+    assert doc["vehicle.m"] == 0.5 and doc["dt"] == 0.1  # the Hummingbird's vehicle file
+    argv = bench._node_argv(setup.program, setup.params, setup.mpc_params_file)
+    assert argv[1] == str(bench.DRIVER) and argv[2:4] == ["--ros-args", "--params-file"]
+    assert f"wind_force:=[{float(force[0])!r}, 0.0, 0.0]" in argv
+    project = bench.plant_setup("project", tmp_path)
+    assert project.wind == bench.WIND and project.mpc_params_file is None
+    assert bench._node_argv(project.program, {})[1:3] == ["-m", "quad_mpc_ros.nodes.plant_node"]
+    # d̂ is judged against the plant's own wind force
+    t0 = 0
+    odom = {k * 20_000_000: np.zeros(12) for k in range(3)}
+    r = bench.analyse(odom, set(odom), [(t0, 1.1 * force)], t0, setup.wind)
+    assert r["disturbance_rel_error"] == pytest.approx(0.1)
