@@ -258,12 +258,20 @@ def markdown(rows: list[dict]) -> str:
     out = ["| odometry | rate achieved | longest interval | answered | final error | vs 10 Hz | max tilt "
            "| vs 10 Hz | d̂ error |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        err, tilt = 1e6 * r["final_error_m"], r["max_tilt_deg"]
+        err, tilt = r["final_error_m"], r["max_tilt_deg"]
         out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {r['interval_max_ms']:.0f} ms | "
                    f"{100 * r['answered']:.0f} % | "
-                   f"{err:.1f} µm | {err - 1e6 * ref['final_error_m']:+.1f} µm | {tilt:.2f}° | "
+                   f"{_length(err)} | {_length(err - ref['final_error_m'], '+')} | {tilt:.2f}° | "
                    f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
     return "\n".join(out)
+
+
+def _length(metres: float, sign: str = "") -> str:
+    """A length for the table: µm below 1 mm, mm below 1 m, else m (a lost flight)."""
+    for scale, unit in ((1e6, "µm"), (1e3, "mm"), (1.0, "m")):
+        if abs(metres) * scale < 1e3 or unit == "m":
+            return f"{metres * scale:{sign}.1f} {unit}"
+    raise AssertionError("unreachable")
 
 
 def main(argv: list[str] | None = None) -> int:
