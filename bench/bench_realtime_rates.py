@@ -10,7 +10,8 @@ origin) starts first; then the plant, hovering at the origin with a constant 1 N
 along x it does not tell the MPC. After ``--settle`` s (d̂ found, the vehicle back at the origin)
 this process publishes a setpoint 1 m along x and records ``--seconds`` s: final error (distance
 to the setpoint at the end), max tilt after the step, d̂ against the wind (|d̂ − F| / |F|), the
-odometry rate achieved and the fraction of its messages answered by a command. The gap case
+odometry rate achieved, the fraction of its messages answered by a command and the command
+latency (a sample's stamp to its command's arrival in this process, p99 and max). The gap case
 starts its 0.5 s gap 8 s after the step (in the plant's schedule time).
 
 ``--plant rotorpy``: the plant process is tools/rotorpy_driver.py instead (RotorPy's
@@ -34,6 +35,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -143,17 +145,20 @@ class Probe:
         rclpy.init()
         self.node = rclpy.create_node("realtime_rates_probe")
         self.odom: dict[int, np.ndarray] = {}
-        self.cmd: set[int] = set()
+        self.cmd: dict[int, int] = {}  # command stamp (= its odometry's) -> arrival here (ns)
         self.dist: list[tuple[int, np.ndarray]] = []
         n = self.node
         n.create_subscription(Odometry, names.ODOM, self._on_odom, qos.DEEP_QOS)
         n.create_subscription(WrenchStamped, names.WRENCH,
-                              lambda m: self.cmd.add(conversions.stamp_to_ns(m.header.stamp)), qos.DEEP_QOS)
+                              self._on_cmd, qos.DEEP_QOS)
         n.create_subscription(Vector3Stamped, names.DISTURBANCE, lambda m: self.dist.append(
             (conversions.stamp_to_ns(m.header.stamp), np.array([m.vector.x, m.vector.y, m.vector.z]))),
             qos.DEEP_QOS)
         self.setpoint = n.create_publisher(PoseStamped, names.SETPOINT, qos.INPUT_QOS)
         self._pose = PoseStamped
+
+    def _on_cmd(self, msg) -> None:
+        self.cmd[self._conv.stamp_to_ns(msg.header.stamp)] = self.now_ns()
 
     def _on_odom(self, msg) -> None:
         self.odom[self._conv.stamp_to_ns(msg.header.stamp)] = self._conv.odometry_to_state(msg)
@@ -185,10 +190,12 @@ class Probe:
         rclpy.shutdown()
 
 
-def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int,
+def analyse(odom: dict[int, np.ndarray], cmd: Mapping[int, int] | set[int], dist: list, t0_ns: int,
             wind: tuple[float, float, float] = WIND) -> dict:
     """The case's figures from the samples stamped at or after the step ``t0_ns``; d̂ against
-    the ``wind`` force (N)."""
+    the ``wind`` force (N). ``cmd``: the commands' stamps, or stamp -> arrival (ns, node
+    clock), which gives the latency from a sample's stamp to its command's arrival here (an
+    upper bound of the plant's: this process's own spin delay included; nan without)."""
     stamps = np.array(sorted(s for s in odom if s >= t0_ns))
     states = np.array([odom[s] for s in stamps])
     tilt = np.arccos(np.clip(np.cos(states[:, 3]) * np.cos(states[:, 4]), -1.0, 1.0))
@@ -201,7 +208,16 @@ def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int,
             "disturbance_rel_error": float(np.linalg.norm(d_last - wind) / np.linalg.norm(wind)),
             "messages": int(len(stamps)), "rate_hz": float(len(h) / h.sum()),
             "interval_p50_ms": 1e3 * float(np.median(h)), "interval_max_ms": 1e3 * float(h.max()),
-            "answered": float(len(cmd.intersection(stamps.tolist())) / len(stamps))}
+            "answered": float(len(set(cmd).intersection(stamps.tolist())) / len(stamps)),
+            **_latency(cmd, t0_ns)}
+
+
+def _latency(cmd: Mapping[int, int] | set[int], t0_ns: int) -> dict:
+    """p99 and max of (arrival - stamp) (ms) of the commands stamped at or after ``t0_ns``."""
+    lat = [a - s for s, a in cmd.items() if s >= t0_ns] if isinstance(cmd, Mapping) else []
+    if not lat:
+        return {"latency_p99_ms": math.nan, "latency_max_ms": math.nan}
+    return {"latency_p99_ms": 1e-6 * float(np.percentile(lat, 99)), "latency_max_ms": 1e-6 * float(max(lat))}
 
 
 def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup) -> dict:
@@ -255,12 +271,14 @@ def _start(argv: list[str], log: Path) -> subprocess.Popen:
 def markdown(rows: list[dict]) -> str:
     """The rows as a markdown table against the 10 Hz row (the 1/dt rate)."""
     ref = next((r for r in rows if r["stream"] == CASES["10"].name), rows[0])
-    out = ["| odometry | rate achieved | longest interval | answered | final error | vs 10 Hz | max tilt "
-           "| vs 10 Hz | d̂ error |", "|---|---|---|---|---|---|---|---|---|"]
+    out = ["| odometry | rate achieved | longest interval | answered | command latency p99 / max "
+           "| final error | vs 10 Hz | max tilt | vs 10 Hz | d̂ error |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         err, tilt = r["final_error_m"], r["max_tilt_deg"]
         out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {r['interval_max_ms']:.0f} ms | "
                    f"{100 * r['answered']:.0f} % | "
+                   f"{r.get('latency_p99_ms', math.nan):.0f} / {r.get('latency_max_ms', math.nan):.0f} ms | "
                    f"{_length(err)} | {_length(err - ref['final_error_m'], '+')} | {tilt:.2f}° | "
                    f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
     return "\n".join(out)

@@ -37,7 +37,13 @@ def test_analyse_reads_error_tilt_disturbance_rate_and_answers():
     assert r["disturbance_rel_error"] == pytest.approx(0.02)
     assert r["messages"] == 101 and r["rate_hz"] == pytest.approx(50.0)
     assert r["answered"] == pytest.approx(90 / 101)
-    table = bench.markdown([{"stream": bench.CASES["10"].name, **r}, {"stream": "x", **r}])
+    assert math.isnan(r["latency_max_ms"])  # stamps only: no arrival times
+    arrivals = {s: s + (7_000_000 if k < 89 else 30_000_000) for k, s in enumerate(sorted(cmd))}
+    arrivals[t0 - 20_000_000] = t0 + 10**9  # before the step: not counted
+    timed = bench.analyse(odom, arrivals, dist, t0)
+    assert timed["answered"] == r["answered"] and timed["latency_max_ms"] == pytest.approx(30.0)
+    assert timed["latency_p99_ms"] == pytest.approx(np.percentile([7.0] * 89 + [30.0], 99))
+    table = bench.markdown([{"stream": bench.CASES["10"].name, **r}, {"stream": "x", **timed}])
     assert table.count("\n") == 3 and "+0.0 µm" in table
 
 
