@@ -80,7 +80,7 @@ def test_rotorpy_advances_a_measured_interval_and_feels_a_constant_external_forc
     force = np.array([0.3, -0.2, 0.0])
     plant = rp.RotorPyPlant(params, 0.01, aero=False, external_force=force)
     plant.reset(START)
-    for h in (0.013, 0.004, 0.0, 0.0271, 0.02):  # measured intervals: ceil(h / sim_dt) steps
+    for h in (0.013, 0.004, 0.0, 0.0271, 0.02):  # measured intervals: round(h / sim_dt) steps
         plant.advance(hover, np.zeros(3), h)
     t = 0.013 + 0.004 + 0.0271 + 0.02
     assert plant.t == pytest.approx(t)
@@ -202,7 +202,8 @@ def test_realtime_driver_applies_the_latest_wrench_and_rejects_a_non_finite_one(
 def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_steps_it(ros, tmp_path):
     """Realtime at odom_rate 50 with ±50 % jitter: the stamps (node clock) come at about 50 Hz
     with irregular intervals; mpc_node (offset-free, wall clock) holds the start and flies a
-    1 m setpoint step there."""
+    0.5 m setpoint step there (a short step: the Hummingbird flips after ~0.1 s of command
+    latency mid-step, which a stall of this shared machine can cause; docs/results.md)."""
     pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
     qp = resolve_vehicle("hummingbird").params()
     driver = _start_driver(ros, {"vehicle": "hummingbird", "mode": "realtime",
@@ -233,8 +234,9 @@ def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_ste
     assert max(np.linalg.norm(p - START) for _, p in odom) < 0.02, logs()  # held the start
     msg = PoseStamped()
     msg.header.frame_id = "world"
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = GOAL
+    goal = np.array(START) + [0.5, 0.0, 0.0]
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = goal.tolist()
     setpoint.publish(msg)
-    ros.spin_until(lambda: np.linalg.norm(odom[-1][1] - GOAL) < 0.05, 30, "the 1 m step flown", logs)
+    ros.spin_until(lambda: np.linalg.norm(odom[-1][1] - goal) < 0.03, 30, "the 0.5 m step flown", logs)
     assert "rejected" not in driver.output()
     assert driver.stop() == 0 and mpc.stop() == 0, logs()

@@ -28,10 +28,11 @@ and publishes odometry every dt, stamped with the node clock. With ``odom_rate``
 only) the samples follow a core.model.sampling schedule instead, with plant_node's parameters
 and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_gap`` s at
 ``odom_gap_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
-node-clock interval since the previous one with the held command (RotorPy steps of at most
-``sim_dt``), is stamped with its node-clock time, and is published unless the schedule loses it;
-the timer is re-armed per sample for the next one's schedule time (:class:`SampleClock`, as
-plant_node does), so a late wake-up is a longer interval, never a wrong stamp or a slower stream.
+node-clock interval since the previous one with the held command (RotorPy steps of about
+``sim_dt``: RotorPyPlant.advance), is stamped with its node-clock time, and is published
+unless the schedule loses it; the timer is re-armed per sample for the next one's schedule time
+(:class:`SampleClock`, as plant_node does), so a late wake-up is a longer interval, never a
+wrong stamp or a slower stream.
 
 Parameters (read-only): ``vehicle`` (hummingbird | crazyflie), ``mode``, ``dt`` (0.1 s),
 ``sim_dt`` (0.01 s), ``initial_position`` ([0, 0, 1] m), ``initial_yaw`` (rad), ``wind`` (world

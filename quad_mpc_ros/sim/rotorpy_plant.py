@@ -325,10 +325,14 @@ class RotorPyPlant:
 
     def advance(self, thrust: float, moment: frames.Vector, duration: float) -> dict[str, np.ndarray]:
         """Advance ``duration`` s (>= 0, e.g. a measured interval) with collective thrust (N) and
-        body moment (3,) N m held, in ceil(duration / sim_dt) equal RotorPy steps (none for 0);
-        returns the new state. Raises ValidationError for a negative or non-finite duration."""
+        body moment (3,) N m held, in round(duration / sim_dt) (at least one; none for 0) equal
+        RotorPy steps, the wind read at each one's start; returns the new state. **Choice:** the
+        nearest count, not ceil: RotorPy's adaptive integrator bounds the error inside a step,
+        and a measured interval a little over sim_dt (the usual late wake-up at odometry rate
+        1 / sim_dt) would otherwise cost two steps, which a realtime driver cannot afford.
+        Raises ValidationError for a negative or non-finite duration."""
         d = finite_float(duration, "duration", minimum=0.0)
-        n = math.ceil(d / self.sim_dt - 1e-9) if d > 0.0 else 0
+        n = max(1, round(d / self.sim_dt)) if d > 0.0 else 0
         control = {"cmd_thrust": float(thrust), "cmd_moment": np.asarray(moment, dtype=float)}
         for _ in range(n):
             self.state["wind"] = self._wind_at(self.t)
