@@ -206,7 +206,9 @@ def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_ste
     latency mid-step, which a stall of this shared machine can cause; docs/results.md)."""
     pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
     qp = resolve_vehicle("hummingbird").params()
-    driver = _start_driver(ros, {"vehicle": "hummingbird", "mode": "realtime",
+    # sim_dt 0.02: one RotorPy step per sample (two at 0.01), as light as the driver gets on a
+    # loaded machine
+    driver = _start_driver(ros, {"vehicle": "hummingbird", "mode": "realtime", "sim_dt": 0.02,
                                  "initial_position": list(START), "odom_rate": 50.0,
                                  "odom_jitter": 0.5, "odom_seed": 3})
     mpc = ros.start_node("mpc_node", params={**rp.mpc_node_parameters(qp), "use_sim_time": False,
@@ -222,14 +224,16 @@ def test_realtime_driver_streams_jittered_odometry_at_odom_rate_and_mpc_node_ste
         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     node.create_subscription(WrenchStamped, f"{NS}/cmd/wrench", lambda m: commands.append(_stamp_ns(m)), 100)
     setpoint = node.create_publisher(PoseStamped, f"{NS}/setpoint", 10)
-    ros.spin_until(lambda: len(commands) >= 5 and setpoint.get_subscription_count() >= 1, 60,
+    ros.spin_until(lambda: len(commands) >= 25 and setpoint.get_subscription_count() >= 1, 60,
                    "mpc_node answering the driver", logs)
     first = len(odom)
     ros.spin_until(lambda: len(odom) - first >= 100, 30, "100 samples", logs)
     stamps = np.array([s for s, _ in odom[first:]])
     h = np.diff(stamps) * 1e-9
     assert np.all(h > 0)
-    assert 35.0 < len(h) / h.sum() < 55.0, h  # about 50 Hz (a loaded machine may lag a little)
+    # on the 50 Hz schedule: the typical interval is 1/50 s (the median of U(10, 30) ms is
+    # 20 ms); stalls of a loaded machine lengthen single intervals, so the mean is only bounded
+    assert 0.014 < np.median(h) < 0.03 and 20.0 < len(h) / h.sum() < 55.0, h
     assert np.percentile(h, 10) < 0.016 and np.percentile(h, 90) > 0.024, h  # jittered, not 20 ms ticks
     assert max(np.linalg.norm(p - START) for _, p in odom) < 0.02, logs()  # held the start
     msg = PoseStamped()
