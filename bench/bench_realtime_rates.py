@@ -10,11 +10,21 @@ origin) starts first; then the plant, hovering at the origin with a constant 1 N
 along x it does not tell the MPC. After ``--settle`` s (d̂ found, the vehicle back at the origin)
 this process publishes a setpoint 1 m along x and records ``--seconds`` s: final error (distance
 to the setpoint at the end), max tilt after the step, d̂ against the wind (|d̂ − F| / |F|), the
-odometry rate achieved and the fraction of its messages answered by a command. The gap case
+odometry rate achieved, the fraction of its messages answered by a command and the command
+latency (a sample's stamp to its command's arrival in this process, p99 and max). The gap case
 starts its 0.5 s gap 8 s after the step (in the plant's schedule time).
 
-Run: ``python bench/bench_realtime_rates.py [--quick] [--cases 10,50] [--json out.json]``;
-prints a markdown table (each row against the 10 Hz = 1/dt row of the same run).
+``--plant rotorpy``: the plant process is tools/rotorpy_driver.py instead (RotorPy's
+Hummingbird, its own vehicle data and aerodynamics, ``realtime`` with the same ``odom_*``
+parameters, RotorPy integrated over each measured interval) and ``mpc_node`` reads the
+parameter file the driver prints (``--mpc-params hummingbird``: the project's vehicle file).
+The wind is again a constant world-frame force the MPC is not told (the driver's
+``wind_force``), scaled to the vehicle: 1 N x 0.5 kg / 1.79 kg = 0.279 N, the acceleration
+(0.56 m/s^2, a 3.2° lean) of 1 N on the project's vehicle, so d̂ is judged against a known force.
+
+Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--quick] [--cases 10,50]
+[--json out.json]``; prints a markdown table (each row against the 10 Hz = 1/dt row of the
+same run).
 """
 from __future__ import annotations
 
@@ -25,6 +35,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +48,9 @@ from bench_ros import _domain  # noqa: E402  (the bench folder's shared helpers)
 WIND = (1.0, 0.0, 0.0)
 GOAL = (1.0, 0.0, 0.0)
 GAP_AFTER_STEP = 8.0
+PLANTS = ("project", "rotorpy")
+DRIVER = HERE.parent / "tools" / "rotorpy_driver.py"
+ROTORPY_VEHICLE = "hummingbird"
 
 
 @dataclass(frozen=True)
@@ -61,13 +75,59 @@ CASES = {
 }
 
 
-def _node_argv(module: str, params: dict) -> list[str]:
+def _node_argv(module: str, params: dict, params_file: Path | None = None) -> list[str]:
+    """``module`` (a quad_mpc_ros.nodes module, or a script path ending in .py) with ``params``
+    (and a parameter file read first) as ``--ros-args``."""
     from quad_mpc_ros.suite import param_literal
 
-    argv = [sys.executable, "-m", f"quad_mpc_ros.nodes.{module}", "--ros-args"]
+    program = [module] if module.endswith(".py") else ["-m", f"quad_mpc_ros.nodes.{module}"]
+    argv = [sys.executable, *program, "--ros-args"]
+    if params_file is not None:
+        argv += ["--params-file", str(params_file)]
     for k, v in params.items():
         argv += ["-p", f"{k}:={param_literal(v)}"]
     return argv
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    """How one plant is flown: its process (program, parameters), the wind force on it (N,
+    world frame) and mpc_node's model parameter file (None: mpc_node's defaults, the project's)."""
+
+    program: str
+    params: dict
+    wind: tuple[float, float, float]
+    mpc_params_file: Path | None = None
+
+
+def wind_for(plant: str) -> tuple[float, float, float]:
+    """The wind force (N, along x) on ``plant``: 1 N on the project's vehicle, the same
+    acceleration on RotorPy's (module docstring)."""
+    if plant == "project":
+        return WIND
+    from quad_mpc_ros.core.model.params import QuadParams
+    from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+
+    scale = resolve_vehicle(ROTORPY_VEHICLE).params().m / QuadParams().m
+    return (WIND[0] * scale, WIND[1] * scale, WIND[2] * scale)
+
+
+def plant_setup(plant: str, logdir: Path) -> PlantSetup:
+    """The :class:`PlantSetup` of ``plant`` (:data:`PLANTS`); for RotorPy the driver writes
+    mpc_node's parameter file into ``logdir``. Raises RuntimeError if the driver cannot."""
+    wind = wind_for(plant)
+    common = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(wind)}
+    if plant == "project":
+        return PlantSetup("plant_node", common, wind)
+    out = subprocess.run([sys.executable, str(DRIVER), "--mpc-params", ROTORPY_VEHICLE],
+                         capture_output=True, text=True, timeout=120)
+    if out.returncode != 0:
+        raise RuntimeError(f"rotorpy_driver --mpc-params failed: {out.stderr[-400:]}")
+    path = logdir / f"{ROTORPY_VEHICLE}_mpc.yaml"
+    path.write_text(out.stdout)
+    # reliable odometry, as plant_node's (the probe records every message)
+    return PlantSetup(str(DRIVER), {**common, "vehicle": ROTORPY_VEHICLE, "odom_reliable": True},
+                      wind, path)
 
 
 class Probe:
@@ -85,17 +145,20 @@ class Probe:
         rclpy.init()
         self.node = rclpy.create_node("realtime_rates_probe")
         self.odom: dict[int, np.ndarray] = {}
-        self.cmd: set[int] = set()
+        self.cmd: dict[int, int] = {}  # command stamp (= its odometry's) -> arrival here (ns)
         self.dist: list[tuple[int, np.ndarray]] = []
         n = self.node
         n.create_subscription(Odometry, names.ODOM, self._on_odom, qos.DEEP_QOS)
         n.create_subscription(WrenchStamped, names.WRENCH,
-                              lambda m: self.cmd.add(conversions.stamp_to_ns(m.header.stamp)), qos.DEEP_QOS)
+                              self._on_cmd, qos.DEEP_QOS)
         n.create_subscription(Vector3Stamped, names.DISTURBANCE, lambda m: self.dist.append(
             (conversions.stamp_to_ns(m.header.stamp), np.array([m.vector.x, m.vector.y, m.vector.z]))),
             qos.DEEP_QOS)
         self.setpoint = n.create_publisher(PoseStamped, names.SETPOINT, qos.INPUT_QOS)
         self._pose = PoseStamped
+
+    def _on_cmd(self, msg) -> None:
+        self.cmd[self._conv.stamp_to_ns(msg.header.stamp)] = self.now_ns()
 
     def _on_odom(self, msg) -> None:
         self.odom[self._conv.stamp_to_ns(msg.header.stamp)] = self._conv.odometry_to_state(msg)
@@ -127,8 +190,12 @@ class Probe:
         rclpy.shutdown()
 
 
-def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) -> dict:
-    """The case's figures from the samples stamped at or after the step ``t0_ns``."""
+def analyse(odom: dict[int, np.ndarray], cmd: Mapping[int, int] | set[int], dist: list, t0_ns: int,
+            wind: tuple[float, float, float] = WIND) -> dict:
+    """The case's figures from the samples stamped at or after the step ``t0_ns``; d̂ against
+    the ``wind`` force (N). ``cmd``: the commands' stamps, or stamp -> arrival (ns, node
+    clock), which gives the latency from a sample's stamp to its command's arrival here (an
+    upper bound of the plant's: this process's own spin delay included; nan without)."""
     stamps = np.array(sorted(s for s in odom if s >= t0_ns))
     states = np.array([odom[s] for s in stamps])
     tilt = np.arccos(np.clip(np.cos(states[:, 3]) * np.cos(states[:, 4]), -1.0, 1.0))
@@ -138,13 +205,22 @@ def analyse(odom: dict[int, np.ndarray], cmd: set[int], dist: list, t0_ns: int) 
     return {"final_error_m": float(np.linalg.norm(states[-1, 0:3] - GOAL)),
             "max_tilt_deg": math.degrees(float(tilt.max())),
             "disturbance": d_last.tolist(),
-            "disturbance_rel_error": float(np.linalg.norm(d_last - WIND) / np.linalg.norm(WIND)),
+            "disturbance_rel_error": float(np.linalg.norm(d_last - wind) / np.linalg.norm(wind)),
             "messages": int(len(stamps)), "rate_hz": float(len(h) / h.sum()),
             "interval_p50_ms": 1e3 * float(np.median(h)), "interval_max_ms": 1e3 * float(h.max()),
-            "answered": float(len(cmd.intersection(stamps.tolist())) / len(stamps))}
+            "answered": float(len(set(cmd).intersection(stamps.tolist())) / len(stamps)),
+            **_latency(cmd, t0_ns)}
 
 
-def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
+def _latency(cmd: Mapping[int, int] | set[int], t0_ns: int) -> dict:
+    """p99 and max of (arrival - stamp) (ms) of the commands stamped at or after ``t0_ns``."""
+    lat = [a - s for s, a in cmd.items() if s >= t0_ns] if isinstance(cmd, Mapping) else []
+    if not lat:
+        return {"latency_p99_ms": math.nan, "latency_max_ms": math.nan}
+    return {"latency_p99_ms": 1e-6 * float(np.percentile(lat, 99)), "latency_max_ms": 1e-6 * float(max(lat))}
+
+
+def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup) -> dict:
     """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name.
     ``settle`` 0: the MPC's target is the setpoint from the start (the step and the wind begin
     together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample."""
@@ -154,17 +230,16 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path) -> dict:
         target = list(GOAL) + [0.0] if settle == 0.0 else [0.0, 0.0, 0.0, 0.0]
         procs.append(_start(_node_argv("mpc_node", {
             "use_sim_time": False, "offset_free": True, "target": target, "publish_path": False,
-            "publish_markers": False}), logdir / "mpc.log"))
+            "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
-        plant = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(WIND),
-                 **case.plant}
+        plant = {**setup.params, **case.plant}
         if plant.get("odom_gap"):
             plant["odom_gap_at"] = settle + GAP_AFTER_STEP
-        procs.append(_start(_node_argv("plant_node", plant), logdir / "plant.log"))
+        procs.append(_start(_node_argv(setup.program, plant), logdir / "plant.log"))
         probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
         t0 = _step(probe, settle)
         probe.spin_until(lambda: probe.now_ns() - t0 > seconds * 1e9, seconds + 60, "the flight")
-        return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0)}
+        return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0, setup.wind)}
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -196,19 +271,31 @@ def _start(argv: list[str], log: Path) -> subprocess.Popen:
 def markdown(rows: list[dict]) -> str:
     """The rows as a markdown table against the 10 Hz row (the 1/dt rate)."""
     ref = next((r for r in rows if r["stream"] == CASES["10"].name), rows[0])
-    out = ["| odometry | rate achieved | longest interval | answered | final error | vs 10 Hz | max tilt "
-           "| vs 10 Hz | d̂ error |", "|---|---|---|---|---|---|---|---|---|"]
+    out = ["| odometry | rate achieved | longest interval | answered | command latency p99 / max "
+           "| final error | vs 10 Hz | max tilt | vs 10 Hz | d̂ error |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        err, tilt = 1e6 * r["final_error_m"], r["max_tilt_deg"]
+        err, tilt = r["final_error_m"], r["max_tilt_deg"]
         out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {r['interval_max_ms']:.0f} ms | "
                    f"{100 * r['answered']:.0f} % | "
-                   f"{err:.1f} µm | {err - 1e6 * ref['final_error_m']:+.1f} µm | {tilt:.2f}° | "
+                   f"{r.get('latency_p99_ms', math.nan):.0f} / {r.get('latency_max_ms', math.nan):.0f} ms | "
+                   f"{_length(err)} | {_length(err - ref['final_error_m'], '+')} | {tilt:.2f}° | "
                    f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
     return "\n".join(out)
 
 
+def _length(metres: float, sign: str = "") -> str:
+    """A length for the table: µm below 1 mm, mm below 1 m, else m (a lost flight)."""
+    for scale, unit in ((1e6, "µm"), (1e3, "mm"), (1.0, "m")):
+        if abs(metres) * scale < 1e3 or unit == "m":
+            return f"{metres * scale:{sign}.1f} {unit}"
+    raise AssertionError("unreachable")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plant", choices=PLANTS, default="project",
+                    help="the plant process: plant_node or tools/rotorpy_driver.py (RotorPy)")
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
                     "(0: the step and the wind from the start)")
@@ -234,8 +321,9 @@ def main(argv: list[str] | None = None) -> int:
     logdir.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
+        setup = plant_setup(args.plant, logdir)
         for key in args.cases.split(","):
-            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir)
+            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir, setup)
             print(json.dumps(row), flush=True)
             rows.append(row)
     finally:
