@@ -51,11 +51,14 @@ def check_odometry(
     Raises ValidationError with the reason (position beyond ``max_position`` on any axis, speed
     beyond ``max_speed``, a body-rate component beyond ``max_rate``).
     """
-    if float(np.max(np.abs(x[0:3]))) > limits.max_position:
-        raise ValidationError(f"position {np.asarray(x[0:3]).tolist()} beyond odom_max_position")
-    if math.hypot(*body_velocity) > limits.max_speed:
+    px, py, pz = x[0:3].tolist() if isinstance(x, np.ndarray) else x[0:3]  # floats: per message
+    if max(abs(px), abs(py), abs(pz)) > limits.max_position:
+        raise ValidationError(f"position {[px, py, pz]} beyond odom_max_position")
+    vx, vy, vz = body_velocity
+    if math.hypot(vx, vy, vz) > limits.max_speed:
         raise ValidationError("speed beyond odom_max_speed")
-    if max(abs(w) for w in body_rate) > limits.max_rate:
+    wx, wy, wz = body_rate
+    if max(abs(wx), abs(wy), abs(wz)) > limits.max_rate:
         raise ValidationError("body rate beyond odom_max_rate")
 
 

@@ -74,7 +74,12 @@ def quaternion_to_euler(quat: Vector) -> np.ndarray:
     phi, psi in [-pi, pi], theta in [-pi/2, pi/2]. Raises ValidationError for a zero or non-finite
     quaternion.
     """
-    x, y, z, w = _vec(quat, 4, "quaternion")
+    return np.array(_euler_tuple(*_vec(quat, 4, "quaternion")))
+
+
+def _euler_tuple(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Float version of :func:`quaternion_to_euler` (ValidationError for a zero or non-finite
+    quaternion): (phi, theta, psi)."""
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if not (math.isfinite(n) and n > 0.0):
         raise ValidationError(f"quaternion must be finite and non-zero, got {(x, y, z, w)}")
@@ -83,7 +88,7 @@ def quaternion_to_euler(quat: Vector) -> np.ndarray:
     s = 2.0 * (w * y - z * x)
     theta = math.asin(max(-1.0, min(1.0, s)))
     psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([phi, theta, psi])
+    return phi, theta, psi
 
 
 def rotation_matrix(euler: Vector) -> np.ndarray:
@@ -202,13 +207,25 @@ def odometry_to_state(
     The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValidationError on a
     zero/non-finite quaternion or at gimbal lock.
     """
-    phi, theta, psi = quaternion_to_euler(quaternion).tolist()
-    out = np.empty(12)
-    out[0:3] = _vec(position, 3, "position")
-    out[3:6] = (phi, theta, psi)
-    out[6:9] = _rotation(phi, theta, psi) @ np.array(_vec(v_body, 3, "v_body"))  # xi_dot = R v_B
-    out[9:12] = _euler_rates(phi, theta, *_vec(omega_body, 3, "omega_body"))
-    return out
+    px, py, pz = _vec(position, 3, "position")
+    phi, theta, psi = _euler_tuple(*_vec(quaternion, 4, "quaternion"))
+    vx, vy, vz = _vec(v_body, 3, "v_body")
+    p, q, r = _vec(omega_body, 3, "omega_body")
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cs, ss = math.cos(psi), math.sin(psi)
+    if abs(ct) < GIMBAL_EPS:
+        raise ValidationError(f"Euler rates are undefined at gimbal lock (theta = {theta})")
+    # plain float expressions (the per-message path of the nodes), not _rotation(...) @ v_B:
+    # xi_dot = R v_B row by row, the Euler rates as _euler_rates
+    dpsi = (sf * q + cf * r) / ct
+    return np.array([
+        px, py, pz, phi, theta, psi,
+        cs * ct * vx + (cs * st * sf - ss * cf) * vy + (cs * st * cf + ss * sf) * vz,
+        ss * ct * vx + (ss * st * sf + cs * cf) * vy + (ss * st * cf - cs * sf) * vz,
+        -st * vx + ct * sf * vy + ct * cf * vz,
+        p + st * dpsi, cf * q - sf * r, dpsi,
+    ])
 
 
 def yaw_from_quaternion(quat: Vector) -> float:
