@@ -54,6 +54,12 @@ INTERVAL_GRID = 0.1
 MAX_INTERVAL_MODELS = 256
 
 
+def _finite(a: np.ndarray) -> bool:
+    """True when every entry of the float array a is finite (a finite sum means no inf or NaN;
+    the sum may also overflow, then each entry is checked)."""
+    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+
+
 @dataclass(frozen=True)
 class EstimatorOptions:
     """Noise model of the disturbance Kalman filter (standard deviations; SI units).
@@ -187,6 +193,7 @@ class DisturbanceEstimator:
         self.options = options
         self.ue = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
         self.e = disturbance_matrix(params, self.dt, discretization)
+        self._eye = np.eye(12 + N_DIST)  # the identity of the augmented model (read only)
         self._yaw = math.nan
         self.set_yaw(yaw)
         self.reset()
@@ -215,7 +222,8 @@ class DisturbanceEstimator:
             return found
         if self.discretization == "euler" and h != self.dt:
             aac, bac = self._continuous()
-            aa, ba = np.eye(aac.shape[0]) + aac * h, bac * h  # eq. 7 at step h
+            aa, ba = aac * h, bac * h  # eq. 7 at step h: I + Aac h (added in place, same sums)
+            aa += self._eye
             a, b, e = aa[:12, :12], ba[:12], aa[:12, 12:]
         else:
             a, b = hover_model(self.params, h, self.discretization, self._yaw)
@@ -292,11 +300,13 @@ class DisturbanceEstimator:
         x = np.asarray(x, dtype=float)
         if x.shape != (12,):
             raise ValidationError(f"x must have shape (12,), got {x.shape}")
-        if not np.isfinite(x).all():
+        if not _finite(x):
             self.skipped += 1
             return self.disturbance
-        if self._z is not None and self._no_time(interval):
-            return self.disturbance
+        if self._z is not None and interval is not None:
+            interval = finite_float(interval, "interval", minimum=0.0)
+            if interval == 0.0:  # the same instant again (a duplicate stamp solved again)
+                return self.disturbance
         if self._z is None or u_applied is None:
             d = self.disturbance
             self._z = np.concatenate([x, d])
@@ -304,27 +314,20 @@ class DisturbanceEstimator:
         u = np.asarray(u_applied, dtype=float)
         if u.shape != (4,):
             raise ValidationError(f"u_applied must have shape (4,), got {u.shape}")
-        if not np.isfinite(u).all():
+        if not _finite(u):
             self.skipped += 1
             return self.disturbance
-        m = self._interval_model(interval)
+        m = self.model(self.dt if interval is None else interval)
         z = m.aa @ self._z + m.ba @ (u - self.ue)  # predict over the interval
         innov = x - z[:12]
         innov[5] = (innov[5] + math.pi) % (2.0 * math.pi) - math.pi
         z = z + m.gain @ innov  # measurement update (steady-state gain of that interval)
-        np.clip(z[12:], -self.options.max_force, self.options.max_force, out=z[12:])
+        bound = self.options.max_force  # clip d̂ on floats (numpy's clip costs more for 3)
+        dx, dy, dz = z[12:].tolist()
+        z[12:] = (min(max(dx, -bound), bound), min(max(dy, -bound), bound),
+                  min(max(dz, -bound), bound))
         self._z = z
         return z[12:].copy()
-
-    def _interval_model(self, interval: float | None) -> IntervalModel:
-        if interval is None:
-            return self.model(self.dt)
-        return self.model(finite_float(interval, "interval", strictly_positive=True))
-
-    def _no_time(self, interval: float | None) -> bool:
-        """True for interval 0: a second measurement of the same instant (a duplicate stamp
-        solved again) is not a step of the filter."""
-        return interval is not None and finite_float(interval, "interval", minimum=0.0) == 0.0
 
     def predict(self, x: np.ndarray, u_applied: np.ndarray, horizon: float) -> np.ndarray:
         """The state (12,) ``horizon`` s after the measurement x (12,), with u_applied (4,) held
