@@ -138,6 +138,7 @@ class DenseFormulation:
         self._hard: QpBackend | None = None  # QP back-end, hard state bounds
         self._soft: QpBackend | None = None  # QP back-end with slacks (rarely needed)
         self._offsets: OffsetMaps | None = None  # reference / disturbance maps
+        self._yaw_rows = self.problem.rows.quantity == YAW_QUANTITY  # bounded rows of the yaw
 
     # ------------------------------------------------------------------ set-up
     def prepare(self) -> None:
@@ -271,7 +272,7 @@ class DenseFormulation:
         prob, ng, tr = self.problem, 4 * self._n, tracking
         u1_ref = tr.r_inputs[:, 0]
         s_ref = tr.r_states[1:].reshape(-1)[prob.rows.sel]
-        s_ref = np.where(prob.rows.quantity == YAW_QUANTITY, 0.0, s_ref)  # yaw: its error
+        s_ref[self._yaw_rows] = 0.0  # yaw: its error (s_ref is a fresh copy)
         om = None if tr.c is None else self._offset_maps()
         if self.options.fast_path:
             closed = prob.cf_check @ tr.e0
@@ -315,24 +316,28 @@ class DenseFormulation:
 
     def _shifted_solution(self, tr: Tracking, g: np.ndarray, plan: np.ndarray, status: str,
                           method: str, iters: int, t0: float, d: np.ndarray) -> MpcSolution:
-        """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]."""
-        lim, n = self._lim, self._n
-        v = plan[:4 * n].reshape(n, 4)
-        e = plan[4 * n:].reshape(n, 12)
-        inputs = self._ue + tr.r_inputs + v
-        u = inputs[0].copy()
+        """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]. Only u is
+        computed now; the plan's arrays and costs when first read (MpcSolution), from the same
+        expressions."""
+        lim, n, ue = self._lim, self._n, self._ue
+        u = ue + tr.r_inputs[0] + plan[0:4]  # row 0 of the predicted inputs ue + r_inputs + v
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
-        if not np.isfinite(u).all() or not np.isfinite(plan).all():
+        if not _finite(u) or not (math.isfinite(plan.sum()) or np.isfinite(plan).all()):
             return self._shifted_fallback(tr, "non-finite input", iters, t0, d)
         self._prev_g = g
-        v0 = u - self._ue - tr.r_inputs[0]
-        return MpcSolution(
-            u=u, g=g.reshape(n, 4).copy(), predicted_states=tr.r_states[1:] + e,
-            predicted_inputs=inputs, status=status, method=method, iterations=iters,
-            solve_time=time.perf_counter() - t0,
-            stage_cost=float(tr.e0 @ (self._q * tr.e0) + v0 @ (self._r * v0)),
-            cost=self._plan_cost(e, v), disturbance=np.array(d, dtype=float),
-        )
+        u_sent = u.copy()  # the caller owns u
+
+        def lazy() -> dict:
+            v = plan[:4 * n].reshape(n, 4)
+            e = plan[4 * n:].reshape(n, 12)
+            v0 = u_sent - ue - tr.r_inputs[0]
+            return {"g": g.reshape(n, 4).copy(), "predicted_states": tr.r_states[1:] + e,
+                    "predicted_inputs": ue + tr.r_inputs + v,
+                    "stage_cost": float(tr.e0 @ (self._q * tr.e0) + v0 @ (self._r * v0)),
+                    "cost": self._plan_cost(e, v)}
+
+        return MpcSolution(u, status, method, iters, time.perf_counter() - t0,
+                           np.array(d, dtype=float), plan=lazy)
 
     def _shifted_fallback(self, tr: Tracking, reason: str, iters: int, t0: float,
                           d: np.ndarray) -> MpcSolution:

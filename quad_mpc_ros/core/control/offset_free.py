@@ -167,8 +167,9 @@ class ReferenceTracker:
         n, ff = setup.horizon, self.feedforward(setup.yaw)
         if ref is None:
             xs, us = steady_state_target(target, d, ff)
-            r_states = np.broadcast_to(xs, (n + 1, 12))
-            r_inputs = np.broadcast_to(us, (n, 4))
+            # copies, not broadcast_to views: the same values, far less Python per step
+            r_states = xs[None, :].repeat(n + 1, axis=0)
+            r_inputs = us[None, :].repeat(n, axis=0)
             c = None
         else:
             r_states, r_inputs = reference_states(ref, d, ff)
