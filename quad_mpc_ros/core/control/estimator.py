@@ -57,7 +57,7 @@ MAX_INTERVAL_MODELS = 256
 def _finite(a: np.ndarray) -> bool:
     """True when every entry of the float array a is finite (a finite sum means no inf or NaN;
     the sum may also overflow, then each entry is checked)."""
-    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+    return math.isfinite(sum(a.tolist())) or bool(np.isfinite(a).all())
 
 
 @dataclass(frozen=True)

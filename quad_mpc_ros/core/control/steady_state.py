@@ -58,7 +58,12 @@ class FeedForward:
         if vel is not None:
             rhs = rhs - vel @ self.acv.T
         y = np.asarray(rhs) @ self.g_inv.T
-        y[..., 0:2] = np.clip(y[..., 0:2], -self.tilt_max, self.tilt_max)
+        t = self.tilt_max
+        if y.ndim == 1:  # one target (every fixed-target step): the clip on floats, same values
+            phi, theta = y[0:2].tolist()
+            y[0:2] = (min(max(phi, -t), t), min(max(theta, -t), t))
+        else:
+            y[..., 0:2] = np.clip(y[..., 0:2], -t, t)
         return y
 
 
