@@ -119,6 +119,28 @@ def test_state_round_trip_through_odometry(rng):
         np.testing.assert_allclose(back, x, atol=1e-12)
 
 
+def test_odometry_to_state_matches_scipy_and_the_matrix_path(rng):
+    # the float path (per message) against scipy's rotation and the numpy matrix functions
+    for e in _random_euler(rng):
+        quat = _scipy_rotation(e).as_quat()
+        v_b, w_b, pos = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        x = frames.odometry_to_state(pos.tolist(), quat.tolist(), v_b.tolist(), w_b.tolist())
+        np.testing.assert_array_equal(x[0:3], pos)
+        np.testing.assert_allclose(x[3:6], frames.quaternion_to_euler(quat), rtol=0, atol=0)
+        np.testing.assert_allclose(x[6:9], _scipy_rotation(x[3:6]).apply(v_b), atol=1e-13)
+        np.testing.assert_allclose(x[6:9], frames.body_to_world_velocity(x[3:6], v_b), atol=1e-14)
+        np.testing.assert_allclose(x[9:12], frames.body_rates_to_euler_rates(x[3:6], w_b),
+                                   rtol=0, atol=0)  # the same float expressions
+
+
+def test_odometry_to_state_raises_at_gimbal_lock_and_for_bad_shapes():
+    quat = _scipy_rotation(np.array([0.0, math.pi / 2, 0.0])).as_quat()
+    with pytest.raises(ValueError, match="gimbal"):
+        frames.odometry_to_state([0.0] * 3, quat, [0.0] * 3, [0.0] * 3)
+    with pytest.raises(ValueError, match="v_body"):
+        frames.odometry_to_state([0.0] * 3, [0.0, 0.0, 0.0, 1.0], [0.0] * 2, [0.0] * 3)
+
+
 def test_yaw_wraps_into_pi_range():
     x = np.zeros(12)
     x[5] = 3.5  # beyond pi
