@@ -42,7 +42,9 @@ def _start(ros, args, log):
 @pytest.mark.ros
 def test_bringup_in_a_namespace_flies_and_stops_cleanly(ros, tmp_path):
     log = open(tmp_path / "bringup.log", "w+")  # noqa: SIM115 (the child's output; closed at the end)
-    proc = _start(ros, ["bringup", "--duration", "6", "--namespace", "uav1"], log)
+    # 15 s of bring-up: the plant holds step 0 until the MPC answers, and under load the MPC's
+    # start (imports, the QP set-up) took 6 s once, leaving no flight to judge
+    proc = _start(ros, ["bringup", "--duration", "15", "--namespace", "uav1"], log)
     try:
         node = ros.node("probe")
         odom = Collector(node, Odometry, "/uav1/odom")
