@@ -13,7 +13,6 @@ checked without ROS. Skipped without RotorPy.
 """
 from __future__ import annotations
 
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -26,7 +25,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from quad_mpc_ros import names
-from quad_mpc_ros.core.model.sampling import SamplingSpec, schedule_times
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
 from quad_mpc_ros.sim import rotorpy_plant as rp
 from ros_helpers import NodeProcess, RosTestEnv, _param_literal
@@ -36,41 +34,6 @@ DRIVER = REPO / "tools" / "rotorpy_driver.py"
 NS = "/rp1"
 START = (0.0, 0.0, 1.0)
 GOAL = (1.0, 0.0, 1.0)
-
-
-def _driver_module():
-    """tools/rotorpy_driver.py imported as a module (it is a script, not in the package)."""
-    spec = importlib.util.spec_from_file_location("rotorpy_driver", DRIVER)
-    assert spec is not None and spec.loader is not None
-    module = sys.modules.setdefault("rotorpy_driver", importlib.util.module_from_spec(spec))
-    if not hasattr(module, "SampleClock"):
-        spec.loader.exec_module(module)  # registered first: its dataclasses look their module up
-    return module
-
-
-def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
-    """SampleClock: waits to each sample's schedule time from the start; a late wake-up is a
-    longer measured interval; a stall moves the schedule's clock on (no burst)."""
-    clock_type = _driver_module().SampleClock
-    spec = SamplingSpec(50.0, jitter=0.5, dropout=0.1, seed=4)
-    start = 10_000_000_000
-    clock = clock_type(spec, start)
-    times = schedule_times(spec, 5.0)  # the published samples' schedule times
-    now, published = start, [0.0]
-    for _ in range(99):  # the timer fires exactly when asked
-        now += clock.arm(now)
-        assert clock.take(now) == pytest.approx(clock.schedule.spec.period, rel=0.51)
-        if clock.published:
-            published.append((now - start) * 1e-9)
-    n = len(published)
-    np.testing.assert_allclose(published, times[:n], atol=1e-9)
-    wait = clock.arm(now)
-    late = now + wait + 300_000_000  # woke 0.3 s late: one long interval, measured
-    assert clock.take(late) == pytest.approx((late - now) * 1e-9)
-    assert clock.arm(late) == 1  # the next sample was due during the stall: at once
-    nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
-    assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
-    assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken
 
 
 def test_rotorpy_advances_a_measured_interval_and_feels_a_constant_external_force():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from quad_mpc_ros.core.errors import ValidationError
-from quad_mpc_ros.core.model.sampling import SampleSchedule, SamplingSpec, schedule_times
+from quad_mpc_ros.core.model.sampling import SampleClock, SampleSchedule, SamplingSpec, schedule_times
 
 
 def _draw(spec: SamplingSpec, n: int, block: int = 1024) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -89,3 +89,27 @@ def test_bad_block_and_duration_raise():
         SampleSchedule(SamplingSpec(10.0), block=0)
     with pytest.raises(ValidationError):
         schedule_times(SamplingSpec(10.0), 0.0)
+
+
+def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
+    """SampleClock: waits to each sample's schedule time from the start; a late wake-up is a
+    longer measured interval; a stall moves the schedule's clock on (no burst)."""
+    spec = SamplingSpec(50.0, jitter=0.5, dropout=0.1, seed=4)
+    start = 10_000_000_000
+    clock = SampleClock(spec, start)
+    times = schedule_times(spec, 5.0)  # the published samples' schedule times
+    now, published = start, [0.0]
+    for _ in range(99):  # the timer fires exactly when asked
+        now += clock.arm(now)
+        assert clock.take(now) == pytest.approx(clock.schedule.spec.period, rel=0.51)
+        if clock.published:
+            published.append((now - start) * 1e-9)
+    n = len(published)
+    np.testing.assert_allclose(published, times[:n], atol=1e-9)
+    wait = clock.arm(now)
+    late = now + wait + 300_000_000  # woke 0.3 s late: one long interval, measured
+    assert clock.take(late) == pytest.approx((late - now) * 1e-9)
+    assert clock.arm(late) == 1  # the next sample was due during the stall: at once
+    nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
+    assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
+    assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken

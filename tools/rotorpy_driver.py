@@ -68,7 +68,7 @@ from std_srvs.srv import Trigger
 from quad_mpc_ros import names
 from quad_mpc_ros.core.control.lockstep import Action, CommandHold, Lockstep, LockstepConfig, Phase, Verdict
 from quad_mpc_ros.core.control.weights import parameter_key
-from quad_mpc_ros.core.model.sampling import SampleSchedule, SamplingSpec
+from quad_mpc_ros.core.model.sampling import SampleClock, SamplingSpec
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
 from quad_mpc_ros.nodes.parameters import NodeParameters
 from quad_mpc_ros.nodes.plant_parameters import sampling
@@ -163,39 +163,6 @@ def declare(node: Node) -> DriverConfig:
                        str(v["body_frame"]), sampling(NodeParameters(node), str(v["mode"])))
     _ = cfg.substeps  # checked now
     return cfg
-
-
-class SampleClock:
-    """When the samples of ``spec`` fall on a clock that started at ``start_ns`` (ns), and the
-    intervals between the samples actually taken (plant_node's re-armed timer, in pure form).
-
-    :meth:`arm` draws the next sample and says how long to wait for its schedule time;
-    :meth:`take` measures the interval since the previous sample taken.
-    """
-
-    def __init__(self, spec: SamplingSpec, start_ns: int) -> None:
-        self.schedule = SampleSchedule(spec)
-        self.t0_ns = self.last_ns = int(start_ns)
-        self.published = True  # of the sample armed last (sample 0: always)
-
-    def arm(self, now_ns: int) -> int:
-        """Draw the next sample (:attr:`published` says if it is published); ns (>= 1) from
-        ``now_ns`` to its schedule time. A sample already due is taken at once and the
-        schedule's clock moves on to now: a stall is never caught up by a burst."""
-        _, self.published = self.schedule.next()
-        wait = self.t0_ns + round(self.schedule.time * 1e9) - int(now_ns)
-        if wait < 0:
-            self.t0_ns -= wait
-        return max(1, wait)
-
-    def take(self, now_ns: int) -> float:
-        """Seconds since the previous sample taken, which ``now_ns`` becomes; 0 (and no
-        sample taken) for a clock that did not move forward."""
-        interval = (int(now_ns) - self.last_ns) * 1e-9
-        if interval <= 0.0:
-            return 0.0
-        self.last_ns = int(now_ns)
-        return interval
 
 
 class RotorPyDriver(Node):

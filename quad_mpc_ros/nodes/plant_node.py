@@ -73,7 +73,7 @@ from .. import names
 from ..core.control.lockstep import CommandHold, Lockstep
 from ..core.experiments.episode import hover_state
 from ..core.model.dynamics import Plant
-from ..core.model.sampling import SampleSchedule
+from ..core.model.sampling import SampleClock
 from . import conversions, plant_lockstep, plant_parameters
 from .diagnostics import Liveness
 from .lifecycle import ManagedEntities, publish_live
@@ -207,8 +207,7 @@ class PlantNode(ProcessHooks, LifecycleNode):
         now = self.get_clock().now()
         self._publish(now.to_msg())
         if self.cfg.sampling is not None:  # sample 0 of a new schedule
-            self._schedule = SampleSchedule(self.cfg.sampling)
-            self._sample_ns = self._schedule_t0_ns = now.nanoseconds
+            self._samples = SampleClock(self.cfg.sampling, now.nanoseconds)
             self._arm_sample(now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
@@ -248,26 +247,26 @@ class PlantNode(ProcessHooks, LifecycleNode):
             return
         self._stepper.command(u, conversions.stamp_to_ns(msg.header.stamp))
 
-    def _on_realtime_tick(self) -> None:
-        if not self._is_active():
-            return
+    def _held_command(self) -> np.ndarray:
+        """Realtime: the latest valid command (4,), or hover once it is older than
+        ``command_timeout`` (logged when that happens)."""
         u, became_stale = self._hold.current(time.monotonic())
         if became_stale:
             self.get_logger().warn(
                 f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
+        return u
+
+    def _on_realtime_tick(self) -> None:
+        if not self._is_active():
+            return
+        u = self._held_command()
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
 
     def _arm_sample(self, now_ns: int) -> None:
-        """Draw the next sample of the schedule; the timer fires at its schedule time (from
-        the episode start), so the executor's latency does not slow the stream down. A sample
-        already due fires at once and the schedule's clock moves on to now: a stall is never
-        caught up by a burst."""
-        _, self._sample_published = self._schedule.next()
-        wait = self._schedule_t0_ns + round(self._schedule.time * 1e9) - now_ns
-        if wait < 0:
-            self._schedule_t0_ns -= wait
-        self._sample_timer.timer_period_ns = max(1, wait)
+        """The timer fires at the next sample's schedule time (from the episode start:
+        :meth:`SampleClock.arm`), so the executor's latency does not slow the stream down."""
+        self._sample_timer.timer_period_ns = self._samples.arm(now_ns)
         self._sample_timer.reset()  # next call: now + the new period
 
     def _on_sample_tick(self) -> None:
@@ -276,16 +275,11 @@ class PlantNode(ProcessHooks, LifecycleNode):
         if not self._is_active():
             return
         now = self.get_clock().now()
-        u, became_stale = self._hold.current(time.monotonic())
-        if became_stale:
-            self.get_logger().warn(
-                f"no valid command for {self.command_timeout} s: applying hover thrust, zero torques")
-        interval = (now.nanoseconds - self._sample_ns) * 1e-9
-        if interval > 0.0:  # a clock that stepped back: no time passed for the plant
-            self._sample_ns = now.nanoseconds
-            s = self._plant.advance(u, interval, self._wind)
-            self._check_finite(s)
-        if self._sample_published:
+        u = self._held_command()
+        interval = self._samples.take(now.nanoseconds)
+        if interval > 0.0:  # 0: a clock that stepped back, no time passed for the plant
+            self._check_finite(self._plant.advance(u, interval, self._wind))
+        if self._samples.published:
             self._publish(now.to_msg())
         self._arm_sample(now.nanoseconds)
 

@@ -5,7 +5,7 @@
 The one source of truth for imperfect odometry streams: ``plant_node`` in ``realtime`` mode
 (parameters ``odom_rate``, ``odom_jitter``, ``odom_dropout``, ``odom_gap``, ``odom_seed``) and
 the in-process flights of core.experiments.odometry_rates (``StreamSpec.stamps``) draw their
-samples from :class:`SampleSchedule`.
+samples from :class:`SampleSchedule`; :class:`SampleClock` puts a schedule on a node's clock.
 
 Sample 0 is taken at t = 0 and always published. Sample i >= 1 follows sample i - 1 after
 ``h_i = (1 + e_i) / rate`` with e_i uniform in [-jitter, jitter]: jitter is irregular
@@ -110,3 +110,37 @@ def schedule_times(spec: SamplingSpec, duration: float, block: int = DEFAULT_BLO
             return np.array(times)
         if published:
             times.append(schedule.time)
+
+
+class SampleClock:
+    """When the samples of ``spec`` fall on a clock that started at ``start_ns`` (ns), and the
+    intervals between the samples actually taken: the re-armed sample timer of ``plant_node``
+    and of tools/rotorpy_driver.py, in pure form.
+
+    :meth:`arm` draws the next sample and says how long to wait for its schedule time;
+    :meth:`take` measures the interval since the previous sample taken.
+    """
+
+    def __init__(self, spec: SamplingSpec, start_ns: int) -> None:
+        self.schedule = SampleSchedule(spec)
+        self.t0_ns = self.last_ns = int(start_ns)
+        self.published = True  # of the sample armed last (sample 0: always)
+
+    def arm(self, now_ns: int) -> int:
+        """Draw the next sample (:attr:`published` says if it is published); ns (>= 1) from
+        ``now_ns`` to its schedule time. A sample already due is taken at once and the
+        schedule's clock moves on to now: a stall is never caught up by a burst."""
+        _, self.published = self.schedule.next()
+        wait = self.t0_ns + round(self.schedule.time * 1e9) - int(now_ns)
+        if wait < 0:
+            self.t0_ns -= wait
+        return max(1, wait)
+
+    def take(self, now_ns: int) -> float:
+        """Seconds since the previous sample taken, which ``now_ns`` becomes; 0 (and no
+        sample taken) for a clock that did not move forward."""
+        interval = (int(now_ns) - self.last_ns) * 1e-9
+        if interval <= 0.0:
+            return 0.0
+        self.last_ns = int(now_ns)
+        return interval
