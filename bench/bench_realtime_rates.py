@@ -69,9 +69,9 @@ CASES = {
     "250": Case("250 Hz", {"odom_rate": 250.0}),
     "jitter": Case("50 Hz, jitter ±50 %", {"odom_rate": 50.0, "odom_jitter": 0.5, "odom_seed": 1}),
     "dropout": Case("50 Hz, 10 % drop-out", {"odom_rate": 50.0, "odom_dropout": 0.1, "odom_seed": 2}),
-    "gap": Case("50 Hz, a 0.5 s gap", {"odom_rate": 50.0, "odom_gap": 0.5}),
+    "gap": Case("50 Hz, a 0.5 s gap", {"odom_rate": 50.0, "odom_outage": 0.5}),
     "all": Case("50 Hz, jitter + drop-out + gap", {"odom_rate": 50.0, "odom_jitter": 0.5,
-                                                    "odom_dropout": 0.1, "odom_gap": 0.5, "odom_seed": 3}),
+                                                    "odom_dropout": 0.1, "odom_outage": 0.5, "odom_seed": 3}),
 }
 
 
@@ -233,8 +233,8 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: Pla
             "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
         plant = {**setup.params, **case.plant}
-        if plant.get("odom_gap"):
-            plant["odom_gap_at"] = settle + GAP_AFTER_STEP
+        if plant.get("odom_outage"):
+            plant["odom_outage_at"] = settle + GAP_AFTER_STEP
         procs.append(_start(_node_argv(setup.program, plant), logdir / "plant.log"))
         probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
         t0 = _step(probe, settle)

@@ -18,8 +18,8 @@
                                  # lockstep mode, odom_* are rejected (one message per dt there)
     odom_jitter: 0.0             # realtime: intervals uniform in [1 - j, 1 + j] / odom_rate, j <= 0.9
     odom_dropout: 0.0            # realtime: probability a sample is integrated but not published
-    odom_gap: 0.0                # realtime: s without odometry (0 = none) ...
-    odom_gap_at: 0.0             # ... starting this many s after the episode start
+    odom_outage: 0.0             # realtime: s without odometry (0 = none; not mpc_node's odom_gap) ...
+    odom_outage_at: 0.0          # ... starting this many s after the episode start
     odom_seed: 0                 # realtime: seed of the jitter and drop-out draws
     wind_force: [0.0, 0.0, 0.0]  # N, world frame: a constant force on the vehicle (wind); the MPC
                                  # does not know it (offset-free mode estimates it)

@@ -26,8 +26,8 @@ stamped k*dt; the driver publishes it, waits for the command stamped k*dt, holds
 ``sim_dt`` with the latest command (older than ``command_timeout``: hover thrust, zero moments)
 and publishes odometry every dt, stamped with the node clock. With ``odom_rate`` > 0 (realtime
 only) the samples follow a core.model.sampling schedule instead, with plant_node's parameters
-and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_gap`` s at
-``odom_gap_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
+and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_outage`` s at
+``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
 node-clock interval since the previous one with the held command (RotorPy steps of about
 ``sim_dt``: RotorPyPlant.advance), is stamped with its node-clock time, and is published
 unless the schedule loses it; the timer is re-armed per sample for the next one's schedule time

@@ -30,7 +30,7 @@ after that step; ``min_subscribers`` holds each step until ``odom`` has that man
 hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected and counted.
 With ``odom_rate`` 0 (default) the timer ticks every ``dt`` and each tick integrates one ``dt``.
 With ``odom_rate`` > 0 the samples follow a core.model.sampling schedule (``odom_jitter``,
-``odom_dropout``, ``odom_gap`` at ``odom_gap_at`` s, ``odom_seed``; docs/maths.md §11.4): each
+``odom_dropout``, ``odom_outage`` at ``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each
 tick integrates the *measured* node-clock interval since the previous sample (``Plant.advance``,
 sub-steps no longer than dt / ``substeps``) with the held command and stamps the sample with
 its node-clock time, so a late tick is a longer interval, never a wrong stamp; a lost sample is

@@ -12,11 +12,12 @@ are checked and turned into :class:`PlantOptions` by core.model.vehicle, exactly
 commands read the file. None given: the paper's plant, bit for bit.
 
 Odometry rate (:func:`sampling`, ``realtime`` only): ``odom_rate`` (Hz, 0 = one sample per
-``dt``, the timer of the fixed step), ``odom_jitter``, ``odom_dropout``, ``odom_gap`` /
-``odom_gap_at`` and ``odom_seed`` make a core.model.sampling schedule. **Choice:** set in
+``dt``, the timer of the fixed step), ``odom_jitter``, ``odom_dropout``, ``odom_outage`` /
+``odom_outage_at`` and ``odom_seed`` make a core.model.sampling schedule. **Choice:** set in
 ``lockstep`` mode (whose protocol is one message per ``dt``) they are rejected, not ignored, as
 are a jitter, drop-out or gap without an ``odom_rate``: a test that thinks it injects
-imperfections must not silently fly a clean stream.
+imperfections must not silently fly a clean stream. The outage is ``odom_outage``, not
+``odom_gap``: that name is ``mpc_node``'s gap threshold, and one ``/**:`` file configures both.
 """
 from __future__ import annotations
 
@@ -99,8 +100,8 @@ SAMPLING_PARAMETERS = (
     ("odom_rate", 0.0, "realtime: odometry rate (Hz); 0 = one sample per dt"),
     ("odom_jitter", 0.0, f"realtime: relative jitter of the sampling intervals, [0, {MAX_JITTER}]"),
     ("odom_dropout", 0.0, f"realtime: probability a sample is not published, [0, {MAX_DROPOUT}]"),
-    ("odom_gap", 0.0, "realtime: s without published odometry (0 = none)"),
-    ("odom_gap_at", 0.0, "realtime: start of odom_gap (s after the episode start)"),
+    ("odom_outage", 0.0, "realtime: s without published odometry (0 = none)"),
+    ("odom_outage_at", 0.0, "realtime: start of odom_outage (s after the episode start)"),
     ("odom_seed", 0, "realtime: seed of the jitter and drop-out draws"))
 
 
@@ -129,8 +130,8 @@ def sampling(params: NodeParameters, mode: str) -> SamplingSpec | None:
             raise ConfigError(f"parameter '{set_[0]}' needs odom_rate > 0")
         return None
     try:
-        return SamplingSpec(rate, values["odom_jitter"], values["odom_dropout"], values["odom_gap"],
-                            values["odom_gap_at"], seed)
+        return SamplingSpec(rate, values["odom_jitter"], values["odom_dropout"], values["odom_outage"],
+                            values["odom_outage_at"], seed)
     except ValidationError as exc:  # every bound is checked above; kept as a ConfigError anyway
         raise ConfigError(f"odometry schedule (parameters odom_*): {exc}") from None
 

@@ -3,7 +3,7 @@
 """When an odometry stream's samples are taken and which ones are lost (docs/maths.md §11.4).
 
 The one source of truth for imperfect odometry streams: ``plant_node`` in ``realtime`` mode
-(parameters ``odom_rate``, ``odom_jitter``, ``odom_dropout``, ``odom_gap``, ``odom_seed``) and
+(parameters ``odom_rate``, ``odom_jitter``, ``odom_dropout``, ``odom_outage``, ``odom_seed``) and
 the in-process flights of core.experiments.odometry_rates (``StreamSpec.stamps``) draw their
 samples from :class:`SampleSchedule`; :class:`SampleClock` puts a schedule on a node's clock.
 
