@@ -3,6 +3,7 @@
 """bench/bench_realtime_rates.py: the figures of a recorded flight (no ROS: synthetic records)."""
 from __future__ import annotations
 
+import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -10,8 +11,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-import bench_realtime_rates as bench
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_realtime_rates.py"
+
+
+def _load_bench():
+    """bench/bench_realtime_rates.py as a module (a script of the bench folder, not a package)."""
+    spec = importlib.util.spec_from_file_location("bench_realtime_rates", BENCH)
+    assert spec is not None and spec.loader is not None
+    module = sys.modules.setdefault("bench_realtime_rates", importlib.util.module_from_spec(spec))
+    if not hasattr(module, "main"):
+        spec.loader.exec_module(module)  # registered first: its dataclasses look their module up
+    return module
+
+
+bench = _load_bench()
 
 
 def test_analyse_reads_error_tilt_disturbance_rate_and_answers():
