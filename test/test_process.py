@@ -118,3 +118,40 @@ def test_run_node_start_up_and_run_time_errors_exit_1(isolated_default_context, 
     assert process.run_node(program, ["process_test"]) == 1
     assert "cannot record: disk gone" in capfd.readouterr().err
     assert calls == ["start", "close"]  # no finish after an error, but always closed
+
+
+class _Pub:
+    """A publisher stand-in: ``wait_for_all_acked`` records its timeout (s) and answers."""
+
+    def __init__(self, answer, log: list[float]) -> None:
+        self.answer, self.log = answer, log
+
+    def wait_for_all_acked(self, timeout) -> bool:
+        self.log.append(timeout.nanoseconds * 1e-9)
+        if isinstance(self.answer, Exception):
+            raise self.answer
+        return self.answer
+
+
+class _Node:
+    def __init__(self, *pubs) -> None:
+        self.publishers = list(pubs)
+
+
+def test_flush_publishers_waits_for_every_publisher_within_one_budget():
+    log: list[float] = []
+    node = _Node(_Pub(True, log), _Pub(RuntimeError("context invalid"), log), _Pub(True, log))
+    assert process.flush_publishers(node, 1.0) is True  # a failing publisher is skipped
+    assert len(log) == 3 and all(0.0 < t <= 1.0 for t in log) and log == sorted(log, reverse=True)
+    log.clear()
+    assert process.flush_publishers(_Node(_Pub(False, log), _Pub(True, log)), 1.0) is False
+    assert len(log) == 1  # not acknowledged in time: the budget is spent, the rest not waited for
+
+
+def test_run_node_flushes_the_publishers_between_finish_and_close(isolated_default_context, monkeypatch):
+    """The last samples reach a reliable reader (a recorder) before the node is closed."""
+    calls: list[str] = []
+    monkeypatch.setattr(process, "flush_publishers", lambda node, *a: calls.append("flush"))
+    program = process.NodeProgram(lambda: _counting_node(calls, stop_after=5, code=0), "process_test")
+    assert process.run_node(program, ["process_test"]) == 0
+    assert calls == ["start", "finish", "flush", "close"]

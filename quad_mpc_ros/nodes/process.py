@@ -7,7 +7,8 @@ the loop looks at between callbacks, so no KeyboardInterrupt lands inside a call
 events executor would log it as a fatal error; in the recorder it could hit the MCAP writer in
 the middle of a chunk). The loop spins until the flag is set, the context shuts down or the
 node reports an exit code (:meth:`ProcessHooks.exit_code`); then the node finishes
-(:meth:`ProcessHooks.finish`, e.g. the recorder drains its queues), is closed and destroyed,
+(:meth:`ProcessHooks.finish`, e.g. the recorder drains its queues), its reliable publishers wait
+(1 s at most) until their readers acknowledged what was published, and it is closed and destroyed,
 and the process exits with that code (0 after a signal). An error of the program's
 ``startup_errors`` while constructing the node is logged as one clear line: exit code 1.
 
@@ -28,6 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.rcutils_logger import RcutilsLogger
@@ -43,6 +45,8 @@ EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
 EXECUTORS = ("events", "single")
 #: spin_once timeout (s): how often the loop looks for a stop or an exit code when idle.
 SPIN_PERIOD = 0.1
+#: s a stopping node waits at most for its reliable readers' acknowledgements (flush_publishers).
+FLUSH_TIMEOUT = 1.0
 #: Signals that stop a node run by :func:`run_node` (exit code 0).
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: Errors that mean a bad configuration when raised while constructing a node (exit code 1).
@@ -187,8 +191,26 @@ def _spin_node(executor: Executor, node: Node, stop: threading.Event) -> int:
     return hooks.exit_code() or 0
 
 
+def flush_publishers(node: Node, timeout_s: float = FLUSH_TIMEOUT) -> bool:
+    """Wait, ``timeout_s`` s at most in all, until the reliable readers of ``node``'s
+    publishers acknowledged every sample (best-effort publishers: at once). A writer destroyed
+    before that takes its last samples with it: a recorder in another process, slowed by load,
+    missed the plant's last odometry. True when all were acknowledged; raises nothing."""
+    deadline = time.monotonic() + timeout_s
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        try:
+            if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                return False
+        except Exception:  # a context already shut down, a destroyed publisher: nothing to wait for
+            continue
+    return True
+
+
 def _dispose(executor: Executor, node: Node) -> None:
-    """Close (:meth:`ProcessHooks.close`), remove from the executor and destroy ``node``."""
+    """Flush the publishers (:func:`flush_publishers`), close (:meth:`ProcessHooks.close`),
+    remove from the executor and destroy ``node``."""
+    flush_publishers(node)
     if isinstance(node, ProcessHooks):
         node.close()
     executor.remove_node(node)
