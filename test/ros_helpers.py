@@ -94,10 +94,18 @@ class DomainClaim:
         self.domain_id = domain_id
         self._handle = handle
 
+    def fileno(self) -> int:
+        """The lock file's descriptor: node processes inherit it (:class:`NodeProcess`), so a
+        node that outlives its test (the pytest process killed) keeps the id claimed, and no
+        later test shares a graph with it. ValueError once released."""
+        if self._handle is None:
+            raise ValueError(f"domain id {self.domain_id} was released")
+        return self._handle.fileno()
+
     def release(self) -> None:
-        """Give the id back (idempotent)."""
+        """Give the id back (idempotent): the handle is closed, not unlocked, so the flock
+        lasts while a node process still holds the inherited descriptor."""
         if self._handle is not None:
-            fcntl.flock(self._handle, fcntl.LOCK_UN)
             self._handle.close()
             self._handle = None
 
@@ -166,13 +174,14 @@ def node_command(executable: str) -> list[str]:
 class NodeProcess:
     """A node started as a subprocess; its stdout+stderr go to ``log_path``."""
 
-    def __init__(self, argv: Sequence[str], env: Mapping[str, str], log_path: Path, cwd: Path | None) -> None:
+    def __init__(self, argv: Sequence[str], env: Mapping[str, str], log_path: Path, cwd: Path | None,
+                 pass_fds: Sequence[int] = ()) -> None:
         self.argv = list(argv)
         self.log_path = log_path
         self._log = open(log_path, "wb")  # noqa: SIM115 (closed by stop(), after the process)
         self.proc = subprocess.Popen(
             self.argv, env=dict(env), stdout=self._log, stderr=subprocess.STDOUT, cwd=cwd,
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.DEVNULL, pass_fds=tuple(pass_fds),
         )
 
     @property
@@ -267,6 +276,11 @@ class RosTestEnv:
         self._nodes: list[Any] = []
 
     # -- subprocesses -------------------------------------------------------------------
+    def inherited_fds(self) -> tuple[int, ...]:
+        """Descriptors a node process of this test inherits: the domain's lock
+        (:meth:`DomainClaim.fileno`)."""
+        return (self._claim.fileno(),)
+
     def start_node(
         self,
         executable: str,
@@ -298,7 +312,8 @@ class RosTestEnv:
             argv += ["--ros-args", *extra]
         label = name or executable
         log_path = self.workdir / f"{label}-{len(self.processes)}.log"
-        proc = NodeProcess(argv, self.env, log_path, Path(cwd) if cwd else self.workdir)
+        proc = NodeProcess(argv, self.env, log_path, Path(cwd) if cwd else self.workdir,
+                           pass_fds=self.inherited_fds())
         self.processes.append(proc)
         return proc
 

@@ -73,7 +73,8 @@ def _start_driver(ros: RosTestEnv, params: dict) -> NodeProcess:
     argv = [sys.executable, str(DRIVER), "--ros-args", "-r", f"__ns:={NS}"]
     for key, value in params.items():
         argv += ["-p", f"{key}:={_param_literal(value)}"]
-    proc = NodeProcess(argv, ros.env, ros.workdir / "rotorpy_driver.log", ros.workdir)
+    proc = NodeProcess(argv, ros.env, ros.workdir / "rotorpy_driver.log", ros.workdir,
+                       pass_fds=ros.inherited_fds())
     ros.processes.append(proc)  # stopped at teardown
     return proc
 
