@@ -12,7 +12,13 @@ wall length, in % of one core; and that CPU time per answered message (ms), the 
 depends least on how many messages a loaded machine let the node take (a best-effort reader of
 depth 5 drops what it cannot take in time).
 
-Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20]``; prints one JSON line.
+``--noise SIGMA``: Gaussian noise of SIGMA (m on the position, m/s on the velocity, seeded)
+on each message. The default noiseless hover leaves d̂ at exactly 0, so every step is the
+paper's closed-form step; with noise d̂ moves and every step is the offset-free tracking step
+(docs/maths.md §11), the dearer one a real vehicle's odometry gets.
+
+Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20] [--noise 0.002]``; prints one
+JSON line.
 """
 from __future__ import annotations
 
@@ -29,8 +35,10 @@ sys.path.insert(0, str(HERE))
 from bench_ros import _cpu_s, _domain  # noqa: E402  (the bench folder's shared helpers)
 
 
-def _drive(rate: float, seconds: float, pid: int) -> dict:
-    """Publish odometry at ``rate`` Hz for ``seconds`` once the node answers; measure."""
+def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
+    """Publish odometry at ``rate`` Hz for ``seconds`` once the node answers; measure.
+    ``noise``: standard deviation of the position (m) and velocity (m/s) noise, 0: none."""
+    import numpy as np
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -45,8 +53,15 @@ def _drive(rate: float, seconds: float, pid: int) -> dict:
     msg.header.frame_id, msg.child_frame_id = "world", "base_link"
     msg.pose.pose.position.z, msg.pose.pose.orientation.w = 1.0, 1.0
 
+    rng = np.random.default_rng(0)
+    p, v = msg.pose.pose.position, msg.twist.twist.linear
+
     def send() -> None:
         msg.header.stamp = node.get_clock().now().to_msg()
+        if noise > 0.0:
+            e = rng.normal(0.0, noise, 6).tolist()
+            p.x, p.y, p.z = e[0], e[1], 1.0 + e[2]
+            v.x, v.y, v.z = e[3:]
         pub.publish(msg)
 
     deadline = time.monotonic() + 60.0
@@ -71,7 +86,7 @@ def _drive(rate: float, seconds: float, pid: int) -> dict:
         rclpy.spin_once(node, timeout_sec=0.05)
     node.destroy_node()
     rclpy.shutdown()
-    return {"rate_hz": rate, "seconds": wall, "sent": sent, "answered": got[0],
+    return {"rate_hz": rate, "noise": noise, "seconds": wall, "sent": sent, "answered": got[0],
             "achieved_rate_hz": sent / wall, "mpc_node_cpu_percent": 100.0 * (cpu1 - cpu0) / wall,
             "answered_fraction": got[0] / max(sent, 1),
             "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1)}
@@ -81,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--noise", type=float, default=0.0, help="odometry noise, m and m/s (0: none)")
     args = ap.parse_args(argv)
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
     from quad_mpc_ros.suite import child_env
@@ -95,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
     proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/", env=child_env())
     try:
-        res = _drive(args.rate, args.seconds, proc.pid)
+        res = _drive(args.rate, args.seconds, proc.pid, args.noise)
     finally:
         proc.terminate()
         try:

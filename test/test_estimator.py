@@ -289,3 +289,38 @@ def test_euler_interval_model_is_eq_7_at_the_interval():
     np.testing.assert_allclose(m.b, b, atol=1e-15)
     np.testing.assert_allclose(m.e, disturbance_matrix(QuadParams(), 0.0173, "euler"), atol=1e-15)
     np.testing.assert_allclose(m.aa[12:, 12:], np.eye(3))
+
+
+def test_euler_update_on_measured_intervals_is_the_interval_models_filter_step():
+    """An "euler" update at an interval other than T (predicted on the continuous model, no
+    model built) is the filter step of that interval's model, eq. 7 at step h, to rounding."""
+    params = QuadParams()
+    est = DisturbanceEstimator(params, 0.1, "euler", yaw=0.2)
+    ref = DisturbanceEstimator(params, 0.1, "euler", yaw=0.2)
+    rng = np.random.default_rng(3)
+    u = np.array([params.hover_thrust + 0.2, 0.01, -0.02, 0.003])
+    z = None
+    for k in range(40):
+        x = rng.normal(size=12) * 0.05
+        h = 0.004 * (1.0 + 0.5 * rng.uniform(-1.0, 1.0))
+        d = est.update(x, None if k == 0 else u, h)
+        if z is None:
+            z = np.concatenate([x, np.zeros(3)])
+        else:
+            m = ref.model(h)
+            pred = m.aa @ z + m.ba @ (u - ref.ue)
+            innov = x - pred[:12]
+            innov[5] = (innov[5] + math.pi) % (2.0 * math.pi) - math.pi
+            z = pred + m.gain @ innov
+        np.testing.assert_allclose(d, z[12:], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(est.state, z[:12], rtol=1e-12, atol=1e-15)
+    assert np.abs(z[12:]).max() > 0.0  # the filter did learn something to compare
+
+
+def test_update_interval_checks_numpy_and_bad_values():
+    est = DisturbanceEstimator()
+    est.update(np.zeros(12), None)
+    assert est.update(np.zeros(12), np.zeros(4), np.float64(0.004)).shape == (3,)
+    for bad in (math.nan, math.inf, -1e-3):
+        with pytest.raises(ValueError, match="interval"):
+            est.update(np.zeros(12), np.zeros(4), bad)

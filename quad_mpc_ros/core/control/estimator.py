@@ -52,6 +52,7 @@ N_DIST = 3
 INTERVAL_GRID = 0.1
 #: Interval models kept per heading (exact intervals; a jittery stream cycles through them).
 MAX_INTERVAL_MODELS = 256
+_LOG_GRID = math.log1p(INTERVAL_GRID)  # the grid's step in log h (grid_interval, per message)
 
 
 def _finite(a: np.ndarray) -> bool:
@@ -170,7 +171,7 @@ class IntervalModel:
 def grid_interval(h: float, dt: float) -> float:
     """The grid value of a measured interval h (s) around the period dt (s): dt (1 +
     INTERVAL_GRID)^k with the nearest integer k, exactly dt for k = 0."""
-    k = round(math.log(h / dt) / math.log1p(INTERVAL_GRID))
+    k = round(math.log(h / dt) / _LOG_GRID)
     return dt if k == 0 else dt * (1.0 + INTERVAL_GRID) ** k
 
 
@@ -304,7 +305,8 @@ class DisturbanceEstimator:
             self.skipped += 1
             return self.disturbance
         if self._z is not None and interval is not None:
-            interval = finite_float(interval, "interval", minimum=0.0)
+            if not (type(interval) is float and 0.0 <= interval < math.inf):  # per message: cheap
+                interval = finite_float(interval, "interval", minimum=0.0)  # raises, or converts
             if interval == 0.0:  # the same instant again (a duplicate stamp solved again)
                 return self.disturbance
         if self._z is None or u_applied is None:
@@ -317,17 +319,30 @@ class DisturbanceEstimator:
         if not _finite(u):
             self.skipped += 1
             return self.disturbance
-        m = self.model(self.dt if interval is None else interval)
-        z = m.aa @ self._z + m.ba @ (u - self.ue)  # predict over the interval
+        z, gain = self._predict(self.dt if interval is None else interval, u - self.ue)
         innov = x - z[:12]
         innov[5] = (innov[5] + math.pi) % (2.0 * math.pi) - math.pi
-        z = z + m.gain @ innov  # measurement update (steady-state gain of that interval)
+        z = z + gain @ innov  # measurement update (steady-state gain of that interval)
         bound = self.options.max_force  # clip d̂ on floats (numpy's clip costs more for 3)
         dx, dy, dz = z[12:].tolist()
         z[12:] = (min(max(dx, -bound), bound), min(max(dy, -bound), bound),
                   min(max(dz, -bound), bound))
         self._z = z
         return z[12:].copy()
+
+    def _predict(self, h: float, du: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """([X̂; d̂] (15,) predicted over the interval h (s) with du (4,) = u - Ue held, the
+        gain (15, 12) of h's grid interval). At T, or with "zoh", the cached interval model;
+        an "euler" interval other than T (a wall-clock stream: every h differs) predicts on
+        the continuous model, z + h (Aac z + Bac du) (eq. 7 at step h, docs/maths.md §11.4),
+        the same sums as that model without building it for one message."""
+        if h == self.dt or self.discretization != "euler":
+            m = self.model(h)
+            return m.aa @ self._z + m.ba @ du, m.gain
+        aac, bac = self._continuous()
+        z = self._z + h * (aac @ self._z + bac @ du)
+        gain = self._gains.get(grid_interval(h, self.dt))
+        return z, (self.model(h).gain if gain is None else gain)
 
     def predict(self, x: np.ndarray, u_applied: np.ndarray, horizon: float) -> np.ndarray:
         """The state (12,) ``horizon`` s after the measurement x (12,), with u_applied (4,) held

@@ -309,7 +309,7 @@ class MPC:
         d = self._offset.disturbance(x, disturbance, applied, self._yaw, interval)
         if latency:
             x = self._predicted(x, applied, latency)
-        if ref is None and (d is None or not d.any()):
+        if ref is None and (d is None or not any(d.tolist())):  # d̂ = 0: the paper's step (floats: cheaper)
             sol = form.solve_regulation(self.error_state(x, tgt), tgt, t0)
         else:
             d = np.zeros(3) if d is None else d
