@@ -22,9 +22,15 @@ The wind is again a constant world-frame force the MPC is not told (the driver's
 ``wind_force``), scaled to the vehicle: 1 N x 0.5 kg / 1.79 kg = 0.279 N, the acceleration
 (0.56 m/s^2, a 3.2° lean) of 1 N on the project's vehicle, so d̂ is judged against a known force.
 
-Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--quick] [--cases 10,50]
-[--json out.json]``; prints a markdown table (each row against the 10 Hz = 1/dt row of the
-same run).
+``--lockstep``: the same flights in ``lockstep`` instead (the plant steps 1/rate per command,
+stamps in simulation time, mpc_node on ``use_sim_time``) at 10, 50, 100 and 250 Hz: the plant's
+``dt`` is 1/rate (RotorPy's ``sim_dt`` the in-process flights' rule, bench_odom_rates.py), and
+the step and the wind start together (``--settle 0``, as bench_odom_rates.py's flights, which
+these should repeat). Independent of the machine's load: no stalls, no lost messages.
+
+Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--lockstep] [--quick]
+[--cases 10,50] [--json out.json]``; prints a markdown table (each row against the 10 Hz = 1/dt
+row of the same run).
 """
 from __future__ import annotations
 
@@ -73,6 +79,19 @@ CASES = {
     "all": Case("50 Hz, jitter + drop-out + gap", {"odom_rate": 50.0, "odom_jitter": 0.5,
                                                     "odom_dropout": 0.1, "odom_outage": 0.5, "odom_seed": 3}),
 }
+
+
+LOCKSTEP_CASES = ("10", "50", "100", "250")  # the imperfect streams are realtime schedules
+
+
+def lockstep_params(plant: str, rate: float, seconds: float) -> dict:
+    """The plant's parameters for a ``seconds`` s lockstep flight at ``rate`` Hz: dt = 1/rate,
+    paused after the last step, each step held until the MPC and the probe read odom."""
+    params = {"mode": "lockstep", "dt": 1.0 / rate, "max_steps": round(seconds * rate),
+              "min_subscribers": 2}
+    if plant == "rotorpy":  # RotorPy steps at 250 Hz or faster, an integer number per period
+        params["sim_dt"] = 1.0 / (rate * math.ceil(250.0 / rate))
+    return params
 
 
 def _node_argv(module: str, params: dict, params_file: Path | None = None) -> list[str]:
@@ -220,24 +239,31 @@ def _latency(cmd: Mapping[int, int] | set[int], t0_ns: int) -> dict:
     return {"latency_p99_ms": 1e-6 * float(np.percentile(lat, 99)), "latency_max_ms": 1e-6 * float(max(lat))}
 
 
-def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup) -> dict:
+def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup,
+             lockstep: dict | None = None) -> dict:
     """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name.
     ``settle`` 0: the MPC's target is the setpoint from the start (the step and the wind begin
-    together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample."""
+    together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample.
+    ``lockstep``: the plant's lockstep parameters (:func:`lockstep_params`) instead of the
+    case's schedule; the flight ends at the plant's last step (``settle`` must be 0)."""
     probe = Probe()
     procs: list[subprocess.Popen] = []
     try:
         target = list(GOAL) + [0.0] if settle == 0.0 else [0.0, 0.0, 0.0, 0.0]
         procs.append(_start(_node_argv("mpc_node", {
-            "use_sim_time": False, "offset_free": True, "target": target, "publish_path": False,
-            "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
+            "use_sim_time": lockstep is not None, "offset_free": True, "target": target,
+            "publish_path": False, "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
-        plant = {**setup.params, **case.plant}
+        plant = {**setup.params, **(case.plant if lockstep is None else lockstep)}
         if plant.get("odom_outage"):
             plant["odom_outage_at"] = settle + GAP_AFTER_STEP
         procs.append(_start(_node_argv(setup.program, plant), logdir / "plant.log"))
         probe.spin_until(lambda: probe.cmd and probe.odom, 120, "the first odometry and command")
         t0 = _step(probe, settle)
+        if lockstep is not None:  # simulation time: until the last step's command (no latency)
+            last = lockstep["max_steps"]
+            probe.spin_until(lambda: len(probe.cmd) > last, 0.05 * last + 120, "the lockstep flight")
+            return {"stream": case.name, **analyse(probe.odom, set(probe.cmd), probe.dist, t0, setup.wind)}
         probe.spin_until(lambda: probe.now_ns() - t0 > seconds * 1e9, seconds + 60, "the flight")
         return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0, setup.wind)}
     finally:
@@ -278,10 +304,16 @@ def markdown(rows: list[dict]) -> str:
         err, tilt = r["final_error_m"], r["max_tilt_deg"]
         out.append(f"| {r['stream']} | {r['rate_hz']:.1f} Hz | {r['interval_max_ms']:.0f} ms | "
                    f"{100 * r['answered']:.0f} % | "
-                   f"{r.get('latency_p99_ms', math.nan):.0f} / {r.get('latency_max_ms', math.nan):.0f} ms | "
+                   f"{_latency_cell(r)} | "
                    f"{_length(err)} | {_length(err - ref['final_error_m'], '+')} | {tilt:.2f}° | "
                    f"{tilt - ref['max_tilt_deg']:+.2f}° | {100 * r['disturbance_rel_error']:.1f} % |")
     return "\n".join(out)
+
+
+def _latency_cell(row: dict) -> str:
+    """"p99 / max ms" of a realtime row; "—" in lockstep (stamps in simulation time)."""
+    p99, top = row.get("latency_p99_ms", math.nan), row.get("latency_max_ms", math.nan)
+    return "—" if math.isnan(p99) else f"{p99:.0f} / {top:.0f} ms"
 
 
 def _length(metres: float, sign: str = "") -> str:
@@ -296,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plant", choices=PLANTS, default="project",
                     help="the plant process: plant_node or tools/rotorpy_driver.py (RotorPy)")
+    ap.add_argument("--lockstep", action="store_true", help="lockstep flights at 10-250 Hz "
+                    "(the plant's dt 1/rate, simulation time) instead of realtime ones")
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
                     "(0: the step and the wind from the start)")
@@ -322,8 +356,15 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     try:
         setup = plant_setup(args.plant, logdir)
-        for key in args.cases.split(","):
-            row = run_case(CASES[key], args.settle, 12.0 if args.quick else 23.0, logdir, setup)
+        seconds = 12.0 if args.quick else 23.0
+        keys = args.cases.split(",")
+        if args.lockstep:
+            keys = [k for k in keys if k in LOCKSTEP_CASES]
+        for key in keys:
+            lockstep = (lockstep_params(args.plant, CASES[key].plant["odom_rate"], seconds)
+                        if args.lockstep else None)
+            row = run_case(CASES[key], 0.0 if args.lockstep else args.settle, seconds, logdir,
+                           setup, lockstep)
             print(json.dumps(row), flush=True)
             rows.append(row)
     finally:

@@ -85,3 +85,20 @@ def test_rotorpy_plant_gets_the_same_wind_acceleration_and_the_drivers_mpc_model
     odom = {k * 20_000_000: np.zeros(12) for k in range(3)}
     r = bench.analyse(odom, set(odom), [(t0, 1.1 * force)], t0, setup.wind)
     assert r["disturbance_rel_error"] == pytest.approx(0.1)
+
+
+def test_lockstep_flights_step_the_plant_at_the_rate_and_stop_after_the_flight():
+    """--lockstep: the plant's dt is 1/rate, it pauses after ``seconds`` of steps, and RotorPy
+    steps at 250 Hz or faster, a whole number per period (bench_odom_rates.py's rule)."""
+    assert set(bench.LOCKSTEP_CASES) <= set(bench.CASES)
+    assert all(set(bench.CASES[k].plant) == {"odom_rate"} for k in bench.LOCKSTEP_CASES)
+    p = bench.lockstep_params("project", 50.0, 23.0)
+    assert p == {"mode": "lockstep", "dt": 0.02, "max_steps": 1150, "min_subscribers": 2}
+    for rate in (10.0, 50.0, 100.0, 250.0):
+        r = bench.lockstep_params("rotorpy", rate, 12.0)
+        steps = r["dt"] / r["sim_dt"]
+        assert r["sim_dt"] <= 1.0 / 250.0 + 1e-15 and steps == pytest.approx(round(steps))
+    row = {"stream": "10 Hz", "final_error_m": 1e-6, "max_tilt_deg": 3.0, "disturbance_rel_error": 0.0,
+           "rate_hz": 10.0, "interval_max_ms": 100.0, "answered": 1.0,
+           "latency_p99_ms": math.nan, "latency_max_ms": math.nan}
+    assert "| — |" in bench.markdown([row]) and "nan" not in bench.markdown([row])
