@@ -28,9 +28,13 @@ stamps in simulation time, mpc_node on ``use_sim_time``) at 10, 50, 100 and 250 
 the step and the wind start together (``--settle 0``, as bench_odom_rates.py's flights, which
 these should repeat). Independent of the machine's load: no stalls, no lost messages.
 
-Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--lockstep] [--quick]
-[--cases 10,50] [--json out.json]``; prints a markdown table (each row against the 10 Hz = 1/dt
-row of the same run).
+``--latency-compensation``: mpc_node plans from the state predicted by each sample's age
+(``latency_compensation: true``, its default ``compute_time`` and ``max_latency``), as the README
+advises for a vehicle on wall time whose odometry arrives late.
+
+Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--lockstep]
+[--latency-compensation] [--quick] [--cases 10,50] [--json out.json]``; prints a markdown
+table (each row against the 10 Hz = 1/dt row of the same run).
 """
 from __future__ import annotations
 
@@ -240,19 +244,21 @@ def _latency(cmd: Mapping[int, int] | set[int], t0_ns: int) -> dict:
 
 
 def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: PlantSetup,
-             lockstep: dict | None = None) -> dict:
+             lockstep: dict | None = None, mpc: Mapping[str, object] | None = None) -> dict:
     """Fly one case (module docstring); the figures of :func:`analyse` plus the case's name.
     ``settle`` 0: the MPC's target is the setpoint from the start (the step and the wind begin
     together, as in bench_odom_rates.py's in-process flights), t = 0 at the first sample.
     ``lockstep``: the plant's lockstep parameters (:func:`lockstep_params`) instead of the
-    case's schedule; the flight ends at the plant's last step (``settle`` must be 0)."""
+    case's schedule; the flight ends at the plant's last step (``settle`` must be 0).
+    ``mpc``: more mpc_node parameters."""
     probe = Probe()
     procs: list[subprocess.Popen] = []
     try:
         target = list(GOAL) + [0.0] if settle == 0.0 else [0.0, 0.0, 0.0, 0.0]
         procs.append(_start(_node_argv("mpc_node", {
             "use_sim_time": lockstep is not None, "offset_free": True, "target": target,
-            "publish_path": False, "publish_markers": False}, setup.mpc_params_file), logdir / "mpc.log"))
+            "publish_path": False, "publish_markers": False, **(mpc or {})}, setup.mpc_params_file),
+            logdir / "mpc.log"))
         probe.spin_until(lambda: probe.node.count_subscribers("odom") >= 2, 120, "mpc_node")
         plant = {**setup.params, **(case.plant if lockstep is None else lockstep)}
         if plant.get("odom_outage"):
@@ -330,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="the plant process: plant_node or tools/rotorpy_driver.py (RotorPy)")
     ap.add_argument("--lockstep", action="store_true", help="lockstep flights at 10-250 Hz "
                     "(the plant's dt 1/rate, simulation time) instead of realtime ones")
+    ap.add_argument("--latency-compensation", action="store_true",
+                    help="mpc_node with latency_compensation: true (realtime)")
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
                     "(0: the step and the wind from the start)")
@@ -364,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
             lockstep = (lockstep_params(args.plant, CASES[key].plant["odom_rate"], seconds)
                         if args.lockstep else None)
             row = run_case(CASES[key], 0.0 if args.lockstep else args.settle, seconds, logdir,
-                           setup, lockstep)
+                           setup, lockstep, {"latency_compensation": args.latency_compensation})
             print(json.dumps(row), flush=True)
             rows.append(row)
     finally:
