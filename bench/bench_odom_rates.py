@@ -8,6 +8,12 @@ installed, on RotorPy's Hummingbird (quad_mpc_ros.sim.rotorpy_flight).
 
 Run: ``python bench/bench_odom_rates.py [--quick] [--json out.json]``. Prints a markdown table:
 final error after 23 s, max tilt, d̂ error against the wind force, each vs the 1/dt case.
+
+``--latency``: instead, the command latency flights: each command takes effect 0-150 ms after
+its odometry's stamp, at 10 and 50 Hz, without and with latency compensation (the loop's
+``LatencyOptions``: the state predicted over the commands already sent), on the project's
+plant with the project's vehicle and with the Hummingbird's vehicle file (config/vehicles),
+the wind force scaled to the vehicle's mass (the same acceleration).
 """
 from __future__ import annotations
 
@@ -62,6 +68,42 @@ def rotorpy_rows(quick: bool) -> list[dict]:
     return rows
 
 
+LATENCIES = (0.0, 0.05, 0.1, 0.15)  # s, command latency of the --latency flights
+LATENCY_VEHICLES = ("qball2", "hummingbird")
+
+
+def latency_rows(quick: bool) -> list[dict]:
+    """The --latency flights (module doc): one row per vehicle, rate, latency and setting."""
+    from quad_mpc_ros.core.control.control_loop import LatencyOptions
+    from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+
+    rows = []
+    for name in LATENCY_VEHICLES:
+        params = resolve_vehicle(name).params()
+        wind = tuple(w * params.m / resolve_vehicle("qball2").params().m for w in WIND)
+        for rate in (10.0, 50.0):
+            for lat in LATENCIES:
+                spec = StreamSpec(rate=rate, duration=12.0 if quick else 23.0, wind=wind, latency=lat)
+                row = {"vehicle": name, "rate_hz": rate, "latency_ms": 1e3 * lat}
+                for key, on in (("off", False), ("on", True)):
+                    f = fly_stream(spec, params=params, latency=LatencyOptions(enabled=on, max_age=0.2))
+                    row[key] = {"final_error_m": f.final_error, "max_tilt_deg": math.degrees(f.max_tilt)}
+                rows.append(row)
+    return rows
+
+
+def latency_markdown(rows: list[dict]) -> str:
+    """The --latency rows: final error and max tilt without and with compensation."""
+    out = ["| vehicle | odometry | latency | final error, off | max tilt, off | final error, on "
+           "| max tilt, on |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        cells = [f"{1e3 * r[k]['final_error_m']:.2f} mm | {r[k]['max_tilt_deg']:.1f}°"
+                 if r[k]["max_tilt_deg"] < 90.0 else "lost | > 90°" for k in ("off", "on")]
+        out.append(f"| {r['vehicle']} | {r['rate_hz']:g} Hz | {r['latency_ms']:.0f} ms | "
+                   f"{cells[0]} | {cells[1]} |")
+    return "\n".join(out)
+
+
 def markdown(rows: list[dict]) -> str:
     """The rows as a markdown table, each against its plant's 10 Hz (= 1/dt) row."""
     ref = {r["plant"]: r for r in rows if r["stream"] == "10 Hz"}
@@ -82,7 +124,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="12 s flights instead of 23 s")
     ap.add_argument("--json", help="also write the rows to this file")
     ap.add_argument("--project-only", action="store_true", help="skip the RotorPy flights")
+    ap.add_argument("--latency", action="store_true", help="the command latency flights instead")
     args = ap.parse_args(argv)
+    if args.latency:
+        rows = latency_rows(args.quick)
+        print(latency_markdown(rows))
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=1)
+        return 0
     rows = project_rows(args.quick)
     print(markdown(rows), flush=True)
     if not args.project_only:

@@ -46,3 +46,19 @@ def test_imperfect_stream_keeps_the_result():
     assert bad.max_tilt < clean.max_tilt + np.radians(2.0)
     assert bad.counts["odom_gaps"] == 1 and bad.counts["odom_missing"] > 0
     assert bad.counts["odom_jitter"] > 0
+
+
+def test_latency_compensation_over_the_commands_sent_holds_a_late_loop():
+    """Commands taking effect 100 ms after their odometry (5 periods at 50 Hz) on the
+    Hummingbird's model: without compensation the step is lost; with it (predicting over the
+    commands already sent, the estimator flown on the inputs in force) it flies as on time."""
+    from quad_mpc_ros.core.control.control_loop import LatencyOptions
+    from quad_mpc_ros.core.model.vehicle import resolve_vehicle
+
+    params = resolve_vehicle("hummingbird").params()
+    on_time = fly_stream(StreamSpec(rate=50.0, duration=12.0), params=params)
+    late = StreamSpec(rate=50.0, duration=12.0, latency=0.1)
+    off = fly_stream(late, params=params)
+    on = fly_stream(late, params=params, latency=LatencyOptions(enabled=True, max_age=0.2))
+    assert off.final_error > 0.1 or off.max_tilt > on_time.max_tilt + np.radians(20.0)
+    assert on.final_error < 1e-3 and on.max_tilt < on_time.max_tilt + np.radians(1.0)

@@ -17,7 +17,9 @@ used to carry itself:
   fresh offline episode; after a gap the state estimate restarts (d̂ held); otherwise the
   measured interval drives the estimator;
 - latency compensation (``latency``, off by default): the plan starts from the state
-  predicted by the odometry's age (``now_ns`` - stamp) plus the expected compute time;
+  predicted by the odometry's age (``now_ns`` - stamp) plus the expected compute time, over
+  the commands the vehicle flew that interval on (each solved command takes effect at its
+  ``now_ns`` + compute time: :class:`~.sent_commands.SentCommands`);
 - the target comes from a :class:`~.guidance.TargetSource` (a fixed target, or a reference over
   the horizon for trajectories);
 - offset-free MPCs get the command actually sent last as the estimator's input (``applied``:
@@ -37,6 +39,7 @@ import numpy as np
 from .guidance import OdometryLimits, ProblemLog, StepTarget, TargetSource, check_odometry
 from .mpc import MPC, MpcSolution
 from .odometry_stream import Arrival, OdometryStream, StreamOptions
+from .sent_commands import Segments, SentCommands
 from ..errors import ValidationError
 from ..infra.validation import finite_float
 
@@ -148,6 +151,7 @@ class GuidanceLoop:
         self._fresh = True  # no solve since the solver was (re)built or reset
         self._last: StepResult | None = None  # the last solved step: a duplicate stamp's answer
         self._applied: np.ndarray | None = None  # last command sent (the estimator's input)
+        self._sent = SentCommands()  # when each command took effect (latency compensation)
 
     def set_weights(self, q: np.ndarray, r: np.ndarray) -> None:
         """New Q_i, R_i diagonals: one build and the QP set-up now; applies from the next
@@ -163,6 +167,7 @@ class GuidanceLoop:
         a disturbance estimate starts afresh (no command was sent meanwhile)."""
         self._last = None
         self._applied = None
+        self._sent.clear()
         self.stream.restart()
         if self.mpc.estimator is not None:
             self.mpc.estimator.reset()
@@ -196,7 +201,24 @@ class GuidanceLoop:
                               None, None, "dropped")
         new = self._arrival(obs.arrival)
         interval = 0.0 if obs.arrival is Arrival.DUPLICATE else obs.interval
-        return self._solve(x, stamp_ns, interval, self.latency.age(stamp_ns, now_ns), new)
+        inputs = self._inputs_in_flight(stamp_ns, now_ns)
+        applied = self._applied
+        if inputs is not None and interval and applied is not None:
+            # the interval was flown on the commands in force then, not on the newest answer
+            applied = self._sent.average(stamp_ns - round(interval * 1e9), stamp_ns, applied)
+        result = self._solve(x, stamp_ns, interval, inputs, new, applied)
+        if inputs is not None and now_ns is not None and result.kind == "solved":
+            self._sent.record(now_ns + round(self.latency.compute_time * 1e9), result.u)
+        return result
+
+    def _inputs_in_flight(self, stamp_ns: int, now_ns: int | None) -> Segments | None:
+        """Latency compensation's inputs: (duration s, u) from the stamp over its age plus the
+        compute time (:meth:`LatencyOptions.age`), from the commands sent; None when off."""
+        horizon = self.latency.age(stamp_ns, now_ns)
+        if horizon is None:
+            return None
+        before = self._applied if self._applied is not None else self.hover
+        return self._sent.segments(stamp_ns, stamp_ns + round(horizon * 1e9), before)
 
     def _arrival(self, arrival: Arrival) -> bool:
         """Episode and estimator bookkeeping of an accepted stamp; True for a new episode."""
@@ -213,16 +235,20 @@ class GuidanceLoop:
             self.mpc.estimator.reset()
         self.source.new_episode()
         self._applied = None
+        self._sent.clear()
         return True
 
     def _solve(self, x: np.ndarray, stamp_ns: int, interval: float | None,
-               latency: float | None, new: bool) -> StepResult:
-        """Solve one accepted step and do its counting (:meth:`step`)."""
+               latency: Segments | None, new: bool,
+               applied: np.ndarray | None = None) -> StepResult:
+        """Solve one accepted step and do its counting (:meth:`step`); ``applied``: the
+        estimator's input over the interval (default: the last command sent)."""
         target = self.source.target_for(x, stamp_ns)
         self._fresh = False
         try:  # applied: what the vehicle got last (a hover answer too), for the estimator
             sol = self.mpc.solve(x, target.target if target.reference is None else target.reference,
-                                 applied=self._applied, interval=interval, latency=latency)
+                                 applied=self._applied if applied is None else applied,
+                                 interval=interval, latency=latency)
         except (ValueError, np.linalg.LinAlgError) as exc:  # cannot happen for checked input
             return self.invalid(stamp_ns, f"solver error: {exc}")
         self.solves += 1

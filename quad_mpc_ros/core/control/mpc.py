@@ -55,6 +55,7 @@ from .mpc_types import (
 )
 from .offset_free import ReferenceTracker, offset_strategy
 from .reference import Reference
+from .sent_commands import Latency
 from .sparse_formulation import SparseFormulation
 from .weights import PAPER_LEARNED, validate_weights
 
@@ -149,16 +150,21 @@ class MPC:
         """
         self._formulation.prepare()
 
-    def _predicted(self, x: np.ndarray, applied: np.ndarray | None, latency: float) -> np.ndarray:
-        """x (12,) predicted ``latency`` s ahead with the input applied (default: the last
-        answer, else hover) held: the estimator's model (with d̂), or in paper mode a model
-        of its own (no d)."""
+    def _predicted(self, x: np.ndarray, applied: np.ndarray | None, latency: Latency) -> np.ndarray:
+        """x (12,) predicted over ``latency``: s ahead with the input applied (default: the
+        last answer, else hover) held, or over (duration s, u (4,)) segments in turn (the
+        commands already sent, core.control.sent_commands); on the estimator's model (with
+        d̂), or in paper mode a model of its own (no d)."""
         if self._predictor is None:
             self._predictor = self._offset.estimator or DisturbanceEstimator(
                 self.params, self.dt, self.options.discretization, self._yaw)
         self._predictor.set_yaw(self._yaw)
-        u = applied if applied is not None else self._offset.last_input()
-        return self._predictor.predict(x, self._ue if u is None else u, latency)
+        if isinstance(latency, (int, float)):
+            u = applied if applied is not None else self._offset.last_input()
+            latency = [(float(latency), self._ue if u is None else u)]
+        for duration, u_held in latency:
+            x = self._predictor.predict(x, u_held, duration)
+        return x
 
     def reset(self) -> None:
         """Forget the previous plan and the QP back-ends' state (warm start, active set).
@@ -263,7 +269,7 @@ class MPC:
         disturbance: np.ndarray | None = None,
         applied: np.ndarray | None = None,
         interval: float | None = None,
-        latency: float | None = None,
+        latency: Latency | None = None,
     ) -> MpcSolution:
         """One receding-horizon step: plan from state ``x`` toward ``target``.
 
@@ -280,7 +286,9 @@ class MPC:
         period T, as the paper's fixed-rate loop).
         latency: age (s) of ``x`` when the command takes effect (odometry age + compute time):
         the plan starts from x predicted that far ahead on the hover model with ``applied``
-        held and d̂ (latency compensation, docs/maths.md §11.4; None or 0: from x itself).
+        held and d̂ (latency compensation, docs/maths.md §11.4; None or 0: from x itself); or
+        the inputs the vehicle flies that age on, (duration s, u (4,)) segments in time order
+        (the commands already sent: ``SentCommands.segments``), predicted over in turn.
         Returns the applied input U_0 = Ue + dU_ref,0 - Kcl dX0 + g_0* and the plan (see
         MpcSolution). Raises ValidationError (a ValueError) on bad shapes or non-finite values.
 
@@ -299,7 +307,7 @@ class MPC:
     def _step(self, x: np.ndarray, tgt: np.ndarray, ref: Reference | None,
               disturbance: np.ndarray | None, applied: np.ndarray | None,
               t0: float, interval: float | None = None,
-              latency: float | None = None) -> MpcSolution:
+              latency: Latency | None = None) -> MpcSolution:
         """:meth:`solve` after validation: x (12,) finite, tgt (4,) finite and owned by the
         step (never changed afterwards), ref checked. For trusted loops (``run_episode``)."""
         if tgt[3] != self._yaw:
