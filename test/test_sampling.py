@@ -113,3 +113,14 @@ def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
     nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
     assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
     assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken
+
+
+def test_take_at_a_command_arrival_splits_the_interval_the_plant_flies():
+    """A realtime plant takes at a command's arrival too: the spans between the takes (a
+    sample, an arrival, the next sample) add up to the sample interval; ``elapsed`` peeks."""
+    clock = SampleClock(SamplingSpec(10.0), 0)
+    wait = clock.arm(0)
+    assert clock.elapsed(30_000_000) == pytest.approx(0.03)
+    assert clock.take(30_000_000) == pytest.approx(0.03)  # a command arrives at 30 ms
+    assert clock.elapsed(30_000_000) == 0.0
+    assert clock.take(wait) == pytest.approx(wait * 1e-9 - 0.03)  # the sample at 100 ms

@@ -28,11 +28,12 @@ and publishes odometry every dt, stamped with the node clock. With ``odom_rate``
 only) the samples follow a core.model.sampling schedule instead, with plant_node's parameters
 and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_outage`` s at
 ``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
-node-clock interval since the previous one with the held command (RotorPy steps of about
-``sim_dt``: RotorPyPlant.advance), is stamped with its node-clock time, and is published
-unless the schedule loses it; the timer is re-armed per sample for the next one's schedule time
-(:class:`SampleClock`, as plant_node does), so a late wake-up is a longer interval, never a
-wrong stamp or a slower stream.
+node-clock interval since the previous one with the commands in force over it, each from its
+arrival (RotorPy steps of about ``sim_dt``: RotorPyPlant.advance; a command arriving less than
+``sim_dt`` / 2 after the previous sample or command flies that span too), is stamped with its
+node-clock time, and is published unless the schedule loses it; the timer is re-armed per
+sample for the next one's schedule time (:class:`SampleClock`, as plant_node does), so a late
+wake-up is a longer interval, never a wrong stamp or a slower stream.
 
 Parameters (read-only): ``vehicle`` (hummingbird | crazyflie), ``mode``, ``dt`` (0.1 s),
 ``sim_dt`` (0.01 s), ``initial_position`` ([0, 0, 1] m), ``initial_yaw`` (rad), ``wind`` (world
@@ -285,6 +286,12 @@ class RotorPyDriver(Node):
                                    throttle_duration_sec=1.0)
             return
         if self.cfg.mode == "realtime":
+            samples = self._samples
+            now_ns = self.get_clock().now().nanoseconds
+            # causal: the command in force up to now first; a span under sim_dt / 2 (RotorPy's
+            # time resolution here: each advance costs a step) is flown on the new command
+            if samples is not None and samples.elapsed(now_ns) >= 0.5 * self.cfg.sim_dt:
+                self._fly_to(samples, now_ns)
             self._hold.update((thrust, moment), time.monotonic())
             return
         verdict = self.lockstep.command(stamp_to_ns(msg.header.stamp))
@@ -309,6 +316,18 @@ class RotorPyDriver(Node):
         self._sample_timer.timer_period_ns = samples.arm(now_ns)
         self._sample_timer.reset()  # next call: now + the new period
 
+    def _fly_to(self, samples: SampleClock, now_ns: int) -> None:
+        """Integrate RotorPy from the last sample or command arrival to ``now_ns`` with the
+        command in force (SampleClock.take; nothing for a clock that stepped back)."""
+        command, became_stale = self._hold.current(time.monotonic())
+        if became_stale:
+            self.get_logger().warn("no valid command within command_timeout: hover thrust, zero moments")
+        self._command = command
+        interval = samples.take(now_ns)
+        if interval > 0.0:
+            self.plant.advance(command[0], command[1], interval)
+            self._check_finite()
+
     def _sample_tick(self) -> None:
         """A sample of the odometry schedule: integrate the measured interval with the held
         command, publish it unless the schedule loses it, arm the next one."""
@@ -316,14 +335,7 @@ class RotorPyDriver(Node):
         if samples is None:
             return
         now = self.get_clock().now()
-        command, became_stale = self._hold.current(time.monotonic())
-        if became_stale:
-            self.get_logger().warn("no valid command within command_timeout: hover thrust, zero moments")
-        self._command = command
-        interval = samples.take(now.nanoseconds)
-        if interval > 0.0:  # a clock that stepped back: no time passed for the vehicle
-            self.plant.advance(command[0], command[1], interval)
-            self._check_finite()
+        self._fly_to(samples, now.nanoseconds)
         if samples.published:
             self._publish(now.to_msg())
         # armed from the clock after the work: RotorPy takes milliseconds per sample, which the

@@ -32,7 +32,8 @@ With ``odom_rate`` 0 (default) the timer ticks every ``dt`` and each tick integr
 With ``odom_rate`` > 0 the samples follow a core.model.sampling schedule (``odom_jitter``,
 ``odom_dropout``, ``odom_outage`` at ``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each
 tick integrates the *measured* node-clock interval since the previous sample (``Plant.advance``,
-sub-steps no longer than dt / ``substeps``) with the held command and stamps the sample with
+sub-steps no longer than dt / ``substeps``) with the commands in force over it, each from its
+arrival (the plant is integrated up to an arriving command with the one before), and stamps the sample with
 its node-clock time, so a late tick is a longer interval, never a wrong stamp; a lost sample is
 integrated but not published. **Choice:** the timer is re-armed per sample (period set to the
 time left to the next sample's schedule time, then reset from the tick), not a fast base timer
@@ -142,6 +143,7 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._clock_pub = e.lifecycle_publisher(Clock, names.CLOCK, CLOCK_QOS) if lockstep_clock else None
         self._diag_pub = e.publisher(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)  # also inactive
         self._cmd_sub = e.subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS)
+        self._samples: SampleClock | None = None  # the odometry schedule's, from activation
         if self.mode == "lockstep":
             e.timer(min(0.05, self.command_timeout / 2.0), self._stepper.tick)
         elif self.cfg.sampling is None:
@@ -207,8 +209,8 @@ class PlantNode(ProcessHooks, LifecycleNode):
         now = self.get_clock().now()
         self._publish(now.to_msg())
         if self.cfg.sampling is not None:  # sample 0 of a new schedule
-            self._samples = SampleClock(self.cfg.sampling, now.nanoseconds)
-            self._arm_sample(now.nanoseconds)
+            self._samples = samples = SampleClock(self.cfg.sampling, now.nanoseconds)
+            self._arm_sample(samples, now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
@@ -243,6 +245,8 @@ class PlantNode(ProcessHooks, LifecycleNode):
                                    "holding the last valid command", throttle_duration_sec=1.0)
             return
         if self.mode == "realtime":
+            if self._samples is not None and self._is_active():  # causal: the old one up to now
+                self._fly_to(self._samples, self.get_clock().now().nanoseconds)
             self._hold.update(u, time.monotonic())
             return
         self._stepper.command(u, conversions.stamp_to_ns(msg.header.stamp))
@@ -263,25 +267,29 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._integrate(u)
         self._publish(self.get_clock().now().to_msg())
 
-    def _arm_sample(self, now_ns: int) -> None:
+    def _arm_sample(self, samples: SampleClock, now_ns: int) -> None:
         """The timer fires at the next sample's schedule time (from the episode start:
         :meth:`SampleClock.arm`), so the executor's latency does not slow the stream down."""
-        self._sample_timer.timer_period_ns = self._samples.arm(now_ns)
+        self._sample_timer.timer_period_ns = samples.arm(now_ns)
         self._sample_timer.reset()  # next call: now + the new period
+
+    def _fly_to(self, samples: SampleClock, now_ns: int) -> None:
+        """Integrate from the last sample or command arrival to ``now_ns`` with the command in
+        force (SampleClock.take; nothing for a clock that stepped back)."""
+        interval = samples.take(now_ns)
+        if interval > 0.0:
+            self._check_finite(self._plant.advance(self._held_command(), interval, self._wind))
 
     def _on_sample_tick(self) -> None:
         """A sample of the odometry schedule: integrate the measured interval, publish it
         unless the schedule loses it, arm the next one."""
-        if not self._is_active():
+        if (samples := self._samples) is None or not self._is_active():
             return
         now = self.get_clock().now()
-        u = self._held_command()
-        interval = self._samples.take(now.nanoseconds)
-        if interval > 0.0:  # 0: a clock that stepped back, no time passed for the plant
-            self._check_finite(self._plant.advance(u, interval, self._wind))
-        if self._samples.published:
+        self._fly_to(samples, now.nanoseconds)
+        if samples.published:
             self._publish(now.to_msg())
-        self._arm_sample(now.nanoseconds)
+        self._arm_sample(samples, now.nanoseconds)
 
     def _publish_diagnostics(self) -> None:
         if not self._is_configured():  # an event still queued when cleanup destroyed the timer

@@ -75,4 +75,7 @@ class SentCommands:
         if not parts:
             return np.asarray(before, dtype=float)
         total = sum(d for d, _ in parts)
-        return sum((d / total) * np.asarray(u, dtype=float) for d, u in parts)
+        mean = np.zeros(4)
+        for d, u in parts:
+            mean += (d / total) * np.asarray(u, dtype=float)
+        return mean

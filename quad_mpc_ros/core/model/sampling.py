@@ -118,7 +118,10 @@ class SampleClock:
     and of tools/rotorpy_driver.py, in pure form.
 
     :meth:`arm` draws the next sample and says how long to wait for its schedule time;
-    :meth:`take` measures the interval since the previous sample taken.
+    :meth:`take` measures the span since the plant was last integrated to: the previous sample,
+    or a command's arrival. A realtime plant integrates up to each arrival with the command in
+    force before taking the new one, so a command acts from when it arrived, as on a vehicle,
+    not from the sample before it (which would hide part of the loop's latency).
     """
 
     def __init__(self, spec: SamplingSpec, start_ns: int) -> None:
@@ -136,9 +139,13 @@ class SampleClock:
             self.t0_ns -= wait
         return max(1, wait)
 
+    def elapsed(self, now_ns: int) -> float:
+        """Seconds from the last :meth:`take` (or the start) to ``now_ns``, without taking."""
+        return (int(now_ns) - self.last_ns) * 1e-9
+
     def take(self, now_ns: int) -> float:
-        """Seconds since the previous sample taken, which ``now_ns`` becomes; 0 (and no
-        sample taken) for a clock that did not move forward."""
+        """Seconds since the previous take (a sample, or a command's arrival), which
+        ``now_ns`` becomes; 0 (and nothing taken) for a clock that did not move forward."""
         interval = (int(now_ns) - self.last_ns) * 1e-9
         if interval <= 0.0:
             return 0.0
