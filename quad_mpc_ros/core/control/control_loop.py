@@ -23,7 +23,8 @@ used to carry itself:
 - the target comes from a :class:`~.guidance.TargetSource` (a fixed target, or a reference over
   the horizon for trajectories);
 - offset-free MPCs get the command actually sent last as the estimator's input (``applied``:
-  a hover answer to bad odometry included); a new episode starts the estimate afresh;
+  a hover answer to bad odometry included; with latency compensation the time average of the
+  commands in force over the interval); a new episode starts the estimate afresh;
 - :attr:`problems` keeps ``last_problem`` per condition and clears it when the condition clears;
 - :meth:`GuidanceLoop.status` gives every counter and the latest plan as one frozen
   :class:`GuidanceStatus` (what ``mpc/status`` and ``/diagnostics`` report).
