@@ -329,8 +329,8 @@ class RotorPyDriver(Node):
             self._check_finite()
 
     def _sample_tick(self) -> None:
-        """A sample of the odometry schedule: integrate the measured interval with the held
-        command, publish it unless the schedule loses it, arm the next one."""
+        """A sample of the odometry schedule: integrate up to now with the command in force
+        (:meth:`_fly_to`), publish it unless the schedule loses it, arm the next one."""
         samples = self._samples
         if samples is None:
             return

@@ -33,9 +33,9 @@ With ``odom_rate`` > 0 the samples follow a core.model.sampling schedule (``odom
 ``odom_dropout``, ``odom_outage`` at ``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each
 tick integrates the *measured* node-clock interval since the previous sample (``Plant.advance``,
 sub-steps no longer than dt / ``substeps``) with the commands in force over it, each from its
-arrival (the plant is integrated up to an arriving command with the one before), and stamps the sample with
-its node-clock time, so a late tick is a longer interval, never a wrong stamp; a lost sample is
-integrated but not published. **Choice:** the timer is re-armed per sample (period set to the
+arrival (the plant is integrated up to an arriving command with the one before), and stamps
+the sample with its node-clock time, so a late tick is a longer interval, never a wrong stamp;
+a lost sample is integrated but not published. **Choice:** the timer is re-armed per sample (period set to the
 time left to the next sample's schedule time, then reset from the tick), not a fast base timer
 polled for the next sample time: one wake-up per sample; the executor's latency moves a sample
 a little late (the measured intervals absorb it: that one longer, the next shorter) without
@@ -281,8 +281,8 @@ class PlantNode(ProcessHooks, LifecycleNode):
             self._check_finite(self._plant.advance(self._held_command(), interval, self._wind))
 
     def _on_sample_tick(self) -> None:
-        """A sample of the odometry schedule: integrate the measured interval, publish it
-        unless the schedule loses it, arm the next one."""
+        """A sample of the odometry schedule: integrate up to now with the command in force
+        (:meth:`_fly_to`), publish it unless the schedule loses it, arm the next one."""
         if (samples := self._samples) is None or not self._is_active():
             return
         now = self.get_clock().now()

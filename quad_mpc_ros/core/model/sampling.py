@@ -146,7 +146,7 @@ class SampleClock:
     def take(self, now_ns: int) -> float:
         """Seconds since the previous take (a sample, or a command's arrival), which
         ``now_ns`` becomes; 0 (and nothing taken) for a clock that did not move forward."""
-        interval = (int(now_ns) - self.last_ns) * 1e-9
+        interval = self.elapsed(now_ns)
         if interval <= 0.0:
             return 0.0
         self.last_ns = int(now_ns)
