@@ -274,14 +274,14 @@ class DenseFormulation:
         s_ref = tr.r_states[1:].reshape(-1)[prob.rows.sel]
         s_ref[self._yaw_rows] = 0.0  # yaw: its error (s_ref is a fresh copy)
         om = None if tr.c is None else self._offset_maps()
-        if self.options.fast_path:
-            closed = prob.cf_check @ tr.e0
-            if om is not None:
-                closed = closed + om.check_c @ tr.c
+        if self.options.fast_path and om is None:  # a fixed target: the paper step's maps
+            w = prob.maps.cf_step @ tr.e0  # [v_0; v_k,0 = U1 - Ue1 - dU_ref,k; bounded e_k]
+            if self._step_feasible(w, u1_ref, s_ref):
+                return self._closed_form_shifted(tr, w[:4], t0, d)
+        elif self.options.fast_path and om is not None and tr.c is not None:  # a reference
+            closed = prob.cf_check @ tr.e0 + om.check_c @ tr.c
             if self._shifted_feasible(closed, u1_ref, s_ref):
-                plan = prob.cf_plan @ tr.e0
-                if om is not None:
-                    plan = plan + om.plan_c @ tr.c
+                plan = prob.cf_plan @ tr.e0 + om.plan_c @ tr.c
                 return self._shifted_solution(tr, closed[:ng], plan, "closed_form",
                                               "closed_form", 0, t0, d)
         qg = prob.f @ tr.e0
@@ -298,6 +298,37 @@ class DenseFormulation:
         if om is not None:
             plan = plan + np.concatenate([om.uc @ tr.c, om.sc @ tr.c])
         return self._shifted_solution(tr, g, plan, status, "qp", iters, t0, d)
+
+    def _step_feasible(self, w: np.ndarray, u1_ref: np.ndarray, s_ref: np.ndarray) -> bool:
+        """Whether the unconstrained optimum toward a fixed target meets every bound, from
+        ``w`` = cf_step e0: its U1 rows shifted by the reference's thrust offsets u1_ref (N,),
+        its angle rows by the reference's angles s_ref (B,) (eq. 12 row by row, as the paper
+        step's check)."""
+        maps, n = self.problem.maps, self._n
+        y = w[4:] + maps.cf_add
+        y[:n] += u1_ref
+        y[n:] += s_ref
+        return bool(np.count_nonzero((maps.cf_lo <= y) & (y <= maps.cf_hi)) == len(y))
+
+    def _closed_form_shifted(self, tr: Tracking, v0: np.ndarray, t0: float,
+                             d: np.ndarray) -> MpcSolution:
+        """The closed-form step toward a fixed target: u from v0 (4,) = v_0 at G = M e0; the
+        perturbations and the plan ([v; e] = cf_plan e0, eqs. 9-11) when first read, as the
+        paper's closed-form step."""
+        lim, n, ue, prob = self._lim, self._n, self._ue, self.problem
+        u = ue + tr.r_inputs[0] + v0
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        if not _finite(u):
+            return self._shifted_fallback(tr, "non-finite input", 0, t0, d)
+        u_sent, e0 = u.copy(), tr.e0  # the caller owns u
+
+        def lazy() -> dict:
+            return self._shifted_plan(tr, prob.cf_check[:4 * n] @ e0, prob.cf_plan @ e0, u_sent)
+
+        sol = MpcSolution(u, "closed_form", "closed_form", 0, time.perf_counter() - t0,
+                          np.array(d, dtype=float), plan=lazy)
+        self._prev_g = sol  # its g is the warm start of a following QP step (when one needs it)
+        return sol
 
     def _shifted_feasible(self, closed: np.ndarray, u1_ref: np.ndarray,
                           s_ref: np.ndarray) -> bool:
@@ -319,25 +350,28 @@ class DenseFormulation:
         """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]. Only u is
         computed now; the plan's arrays and costs when first read (MpcSolution), from the same
         expressions."""
-        lim, n, ue = self._lim, self._n, self._ue
+        lim, ue = self._lim, self._ue
         u = ue + tr.r_inputs[0] + plan[0:4]  # row 0 of the predicted inputs ue + r_inputs + v
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
         if not _finite(u) or not (math.isfinite(plan.sum()) or np.isfinite(plan).all()):
             return self._shifted_fallback(tr, "non-finite input", iters, t0, d)
         self._prev_g = g
         u_sent = u.copy()  # the caller owns u
-
-        def lazy() -> dict:
-            v = plan[:4 * n].reshape(n, 4)
-            e = plan[4 * n:].reshape(n, 12)
-            v0 = u_sent - ue - tr.r_inputs[0]
-            return {"g": g.reshape(n, 4).copy(), "predicted_states": tr.r_states[1:] + e,
-                    "predicted_inputs": ue + tr.r_inputs + v,
-                    "stage_cost": float(tr.e0 @ (self._q * tr.e0) + v0 @ (self._r * v0)),
-                    "cost": self._plan_cost(e, v)}
-
         return MpcSolution(u, status, method, iters, time.perf_counter() - t0,
-                           np.array(d, dtype=float), plan=lazy)
+                           np.array(d, dtype=float),
+                           plan=lambda: self._shifted_plan(tr, g, plan, u_sent))
+
+    def _shifted_plan(self, tr: Tracking, g: np.ndarray, plan: np.ndarray, u: np.ndarray) -> dict:
+        """The plan's arrays and costs (MpcSolution's lazy fields) of perturbations g (4N,) and
+        plan [v_0..v_{N-1}; e_1..e_N], for the input u (4,) sent."""
+        n, ue = self._n, self._ue
+        v = plan[:4 * n].reshape(n, 4)
+        e = plan[4 * n:].reshape(n, 12)
+        v0 = u - ue - tr.r_inputs[0]
+        return {"g": g.reshape(n, 4).copy(), "predicted_states": tr.r_states[1:] + e,
+                "predicted_inputs": ue + tr.r_inputs + v,
+                "stage_cost": float(tr.e0 @ (self._q * tr.e0) + v0 @ (self._r * v0)),
+                "cost": self._plan_cost(e, v)}
 
     def _shifted_fallback(self, tr: Tracking, reason: str, iters: int, t0: float,
                           d: np.ndarray) -> MpcSolution:
