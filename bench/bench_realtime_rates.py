@@ -12,12 +12,16 @@ this process publishes a setpoint 1 m along x and records ``--seconds`` s: final
 to the setpoint at the end), max tilt after the step, d̂ against the wind (|d̂ − F| / |F|), the
 odometry rate achieved, the fraction of its messages answered by a command and the command
 latency (a sample's stamp to its command's arrival in this process, p99 and max). The gap case
-starts its 0.5 s gap 8 s after the step (in the plant's schedule time).
+starts its 0.5 s gap 8 s after the step (in the plant's schedule time). The "late" case (only
+when asked for: ``--cases 10,late``) holds each sample back 100 ms (``odom_latency``: five
+samples at 50 Hz), a known latency for ``--latency-compensation`` against none.
 
 ``--plant rotorpy``: the plant process is tools/rotorpy_driver.py instead (RotorPy's
 Hummingbird, its own vehicle data and aerodynamics, ``realtime`` with the same ``odom_*``
 parameters, RotorPy integrated over each measured interval) and ``mpc_node`` reads the
-parameter file the driver prints (``--mpc-params hummingbird``: the project's vehicle file).
+parameter file the driver prints (``--mpc-params hummingbird``: the project's vehicle file);
+``--integrator`` sets the driver's ``integrator`` (RotorPy's step method: RK23 costs half of
+RotorPy's default RK45 per step).
 The wind is again a constant world-frame force the MPC is not told (the driver's
 ``wind_force``), scaled to the vehicle: 1 N x 0.5 kg / 1.79 kg = 0.279 N, the acceleration
 (0.56 m/s^2, a 3.2° lean) of 1 N on the project's vehicle, so d̂ is judged against a known force.
@@ -33,8 +37,8 @@ these should repeat). Independent of the machine's load: no stalls, no lost mess
 advises for a vehicle on wall time whose odometry arrives late.
 
 Run: ``python bench/bench_realtime_rates.py [--plant rotorpy] [--lockstep]
-[--latency-compensation] [--quick] [--cases 10,50] [--json out.json]``; prints a markdown
-table (each row against the 10 Hz = 1/dt row of the same run).
+[--latency-compensation] [--integrator RK23] [--quick] [--cases 10,50] [--json out.json]``;
+prints a markdown table (each row against the 10 Hz = 1/dt row of the same run).
 """
 from __future__ import annotations
 
@@ -82,7 +86,11 @@ CASES = {
     "gap": Case("50 Hz, a 0.5 s gap", {"odom_rate": 50.0, "odom_outage": 0.5}),
     "all": Case("50 Hz, jitter + drop-out + gap", {"odom_rate": 50.0, "odom_jitter": 0.5,
                                                     "odom_dropout": 0.1, "odom_outage": 0.5, "odom_seed": 3}),
+    "late": Case("50 Hz, 100 ms late", {"odom_rate": 50.0, "odom_latency": 0.1}),
 }
+#: The flights run when ``--cases`` is not given: all but "late" (a known latency, for
+#: ``--latency-compensation`` against none: ``--cases 10,late``).
+DEFAULT_CASES = tuple(k for k in CASES if k != "late")
 
 
 LOCKSTEP_CASES = ("10", "50", "100", "250")  # the imperfect streams are realtime schedules
@@ -135,9 +143,10 @@ def wind_for(plant: str) -> tuple[float, float, float]:
     return (WIND[0] * scale, WIND[1] * scale, WIND[2] * scale)
 
 
-def plant_setup(plant: str, logdir: Path) -> PlantSetup:
+def plant_setup(plant: str, logdir: Path, integrator: str | None = None) -> PlantSetup:
     """The :class:`PlantSetup` of ``plant`` (:data:`PLANTS`); for RotorPy the driver writes
-    mpc_node's parameter file into ``logdir``. Raises RuntimeError if the driver cannot."""
+    mpc_node's parameter file into ``logdir``; ``integrator``: the driver's (RotorPy's step
+    method, default its own). Raises RuntimeError if the driver cannot."""
     wind = wind_for(plant)
     common = {"mode": "realtime", "initial_position": [0.0, 0.0, 0.0], "wind_force": list(wind)}
     if plant == "project":
@@ -149,8 +158,10 @@ def plant_setup(plant: str, logdir: Path) -> PlantSetup:
     path = logdir / f"{ROTORPY_VEHICLE}_mpc.yaml"
     path.write_text(out.stdout)
     # reliable odometry, as plant_node's (the probe records every message)
-    return PlantSetup(str(DRIVER), {**common, "vehicle": ROTORPY_VEHICLE, "odom_reliable": True},
-                      wind, path)
+    params = {**common, "vehicle": ROTORPY_VEHICLE, "odom_reliable": True}
+    if integrator is not None:
+        params["integrator"] = integrator
+    return PlantSetup(str(DRIVER), params, wind, path)
 
 
 class Probe:
@@ -338,10 +349,13 @@ def main(argv: list[str] | None = None) -> int:
                     "(the plant's dt 1/rate, simulation time) instead of realtime ones")
     ap.add_argument("--latency-compensation", action="store_true",
                     help="mpc_node with latency_compensation: true (realtime)")
+    ap.add_argument("--integrator", help="--plant rotorpy: the driver's integrator (RotorPy's "
+                    "step method; default its own, RK45)")
     ap.add_argument("--quick", action="store_true", help="12 s after the step instead of 23 s")
     ap.add_argument("--settle", type=float, default=10.0, help="s of hover in the wind before the step "
                     "(0: the step and the wind from the start)")
-    ap.add_argument("--cases", default=",".join(CASES), help=f"comma-separated of {', '.join(CASES)}")
+    ap.add_argument("--cases", default=",".join(DEFAULT_CASES),
+                    help=f"comma-separated of {', '.join(CASES)} (default: all but late)")
     ap.add_argument("--json", help="also write the rows to this file")
     ap.add_argument("--table", help="only print the table of rows written by --json")
     args = ap.parse_args(argv)
@@ -363,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     logdir.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
-        setup = plant_setup(args.plant, logdir)
+        setup = plant_setup(args.plant, logdir, args.integrator)
         seconds = 12.0 if args.quick else 23.0
         keys = args.cases.split(",")
         if args.lockstep:

@@ -21,6 +21,8 @@
     odom_outage: 0.0             # realtime: s without odometry (0 = none; not mpc_node's odom_gap) ...
     odom_outage_at: 0.0          # ... starting this many s after the episode start
     odom_seed: 0                 # realtime: seed of the jitter and drop-out draws
+    odom_latency: 0.0            # realtime: s each published sample is held back (whole samples;
+                                 # stamped with its sample time): a known latency for latency_compensation
     wind_force: [0.0, 0.0, 0.0]  # N, world frame: a constant force on the vehicle (wind); the MPC
                                  # does not know it (offset-free mode estimates it)
     publish_clock: true          # lockstep: rosgraph_msgs/Clock on the relative topic "clock"

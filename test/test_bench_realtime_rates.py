@@ -102,3 +102,13 @@ def test_lockstep_flights_step_the_plant_at_the_rate_and_stop_after_the_flight()
            "rate_hz": 10.0, "interval_max_ms": 100.0, "answered": 1.0,
            "latency_p99_ms": math.nan, "latency_max_ms": math.nan}
     assert "| — |" in bench.markdown([row]) and "nan" not in bench.markdown([row])
+
+
+def test_the_late_case_holds_five_samples_back_and_runs_only_when_asked_for():
+    """``--cases late``: 100 ms at 50 Hz is five whole samples of the plant's schedule (not a
+    latency the sampling would round away); the default table leaves it out."""
+    from quad_mpc_ros.core.model.sampling import SamplingSpec
+
+    late = bench.CASES["late"].plant
+    assert SamplingSpec(late["odom_rate"], latency=late["odom_latency"]).delay_samples == 5
+    assert "late" not in bench.DEFAULT_CASES and set(bench.DEFAULT_CASES) | {"late"} == set(bench.CASES)

@@ -246,6 +246,41 @@ def test_realtime_odom_rate_with_jitter_and_dropout_flies_with_the_mpc(ros):
     assert plant.running() and mpc.running()
 
 
+def test_realtime_odom_latency_arrives_late_and_compensation_flies_the_step(ros):
+    """``odom_latency`` 0.1 s at odom_rate 10: every sample reaches a reader one period after
+    its stamp (its sample time). mpc_node with ``latency_compensation`` predicts over that age
+    and flies a 1 m step with it; without compensation this latency loses the step (in one
+    process, qball2 at 10 Hz with 100 ms: 0.66 m off, 71° of tilt; docs/results.md)."""
+    start, goal = [0.0, 0.0, 1.0], [1.0, 0.0, 1.0, 0.0]
+    plant = ros.start_node("plant_node", params={
+        "mode": "realtime", "odom_rate": 10.0, "odom_latency": 0.1, "initial_position": start})
+    mpc = ros.start_node("mpc_node", params={
+        "use_sim_time": False, "offset_free": True, "target": goal, "latency_compensation": True,
+        "publish_path": False, "publish_markers": False})
+    node = ros.node("probe")
+    odom = Collector(node, Odometry, "odom")
+    ages: list[float] = []
+    odom.sub.callback = lambda m: (odom._on(m), ages.append(
+        (node.get_clock().now().nanoseconds - conversions.stamp_to_ns(m.header.stamp)) * 1e-9))
+    ros.spin_until(odom.connected, 30, "plant connected", outputs(plant, mpc))
+    plant.wait_output("1 samples (0.1 s) late")
+
+    def state(m: Odometry) -> np.ndarray:
+        return conversions.odometry_to_state(m)
+
+    def settled(c: Collector) -> bool:  # the last second within 5 cm of the goal
+        tail = c.messages[-10:]
+        return len(c.messages) > 30 and all(np.linalg.norm(state(m)[0:3] - goal[0:3]) < 0.05 for m in tail)
+
+    odom.wait(ros, settled, 40, "the step flown", outputs(plant, mpc))
+    a = np.array(ages[1:])
+    print(f"odometry age p50 {np.median(a) * 1e3:.1f} ms, min {a.min() * 1e3:.1f}, max {a.max() * 1e3:.1f}")
+    assert a.min() > 0.09 and 0.095 < np.median(a) < 0.13  # one period late, each of them
+    tilt = max(math.degrees(math.hypot(*state(m)[3:5])) for m in odom.messages)
+    assert tilt < 15.0, tilt  # on time the step tilts 4.5°; uncompensated it flips
+    assert plant.running() and mpc.running()
+
+
 @pytest.mark.parametrize("params, text", [
     ({"odom_rate": 50.0}, "'odom_rate' applies to realtime mode only"),
     ({"mode": "realtime", "odom_jitter": 0.5}, "'odom_jitter' needs odom_rate > 0"),

@@ -61,19 +61,48 @@ def test_rotorpy_advances_a_measured_interval_and_feels_a_constant_external_forc
         plant.advance(hover, np.zeros(3), -0.01)
 
 
-def test_driver_rejects_an_odometry_schedule_in_lockstep(ros):
-    """The schedule's checks are plant_node's: odom_rate in lockstep ends the driver (exit 1)."""
+def test_a_cheaper_integrator_flies_rotorpys_default_to_a_micrometre():
+    """``integrator`` RK23 (half the equations-of-motion calls of RotorPy's RK45) is passed to
+    RotorPy and flies the same second of varying commands, with its drag and motor lag, within
+    1 µm and 10 µm/s of RotorPy's own integrator; an unknown method is a ConfigError naming the choices."""
+    pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
+    params = rp.vehicle_params("hummingbird")
+    hover = float(params["mass"]) * rp.ROTORPY_G
+    assert rp.integrator_options(rp.INTEGRATORS[0]) is None  # RotorPy's own settings
+    flights = []
+    for method in ("RK45", "RK23"):
+        plant = rp.RotorPyPlant(params, 0.004, integrator_kwargs=rp.integrator_options(method))
+        assert plant.vehicle.integrator_kwargs["method"] == method
+        plant.reset(START)
+        for k in range(250):
+            t = 0.004 * k
+            plant.step_ctbm(hover * (1.0 + 0.05 * math.sin(3.0 * t)),
+                            np.array([2e-4 * math.sin(5.0 * t), 1e-4 * math.cos(2.0 * t), 0.0]))
+        flights.append(np.concatenate([plant.state["x"], plant.state["v"], plant.state["q"]]))
+    assert np.linalg.norm(flights[0][:3] - np.array(START)) > 0.05  # it did move
+    np.testing.assert_allclose(flights[1][:3], flights[0][:3], rtol=0.0, atol=1e-6)
+    np.testing.assert_allclose(flights[1][3:], flights[0][3:], rtol=0.0, atol=1e-5)
+    with pytest.raises(ValueError, match="RK23"):
+        rp.integrator_options("euler")
+
+
+def test_driver_rejects_an_odometry_schedule_in_lockstep_and_an_unknown_integrator(ros):
+    """The schedule's checks are plant_node's: odom_rate in lockstep ends the driver (exit 1),
+    as does an integrator RotorPy's plant does not offer."""
     pytest.importorskip("rotorpy.vehicles.multirotor", reason="RotorPy (optional) is not installed")
     driver = _start_driver(ros, {"mode": "lockstep", "odom_rate": 50.0})
+    bad = _start_driver(ros, {"integrator": "euler"}, "bad_integrator.log")
     assert driver.wait(timeout=60) == 1
     assert "applies to realtime mode only" in driver.output()
+    assert bad.wait(timeout=60) == 1
+    assert "integrator must be one of" in bad.output()
 
 
-def _start_driver(ros: RosTestEnv, params: dict) -> NodeProcess:
+def _start_driver(ros: RosTestEnv, params: dict, log: str = "rotorpy_driver.log") -> NodeProcess:
     argv = [sys.executable, str(DRIVER), "--ros-args", "-r", f"__ns:={NS}"]
     for key, value in params.items():
         argv += ["-p", f"{key}:={_param_literal(value)}"]
-    proc = NodeProcess(argv, ros.env, ros.workdir / "rotorpy_driver.log", ros.workdir,
+    proc = NodeProcess(argv, ros.env, ros.workdir / log, ros.workdir,
                        pass_fds=ros.inherited_fds())
     ros.processes.append(proc)  # stopped at teardown
     return proc

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from quad_mpc_ros.core.errors import ValidationError
-from quad_mpc_ros.core.model.sampling import SampleClock, SampleSchedule, SamplingSpec, schedule_times
+from quad_mpc_ros.core.model.sampling import (DelayLine, SampleClock, SampleSchedule, SamplingSpec,
+                                              schedule_times)
 
 
 def _draw(spec: SamplingSpec, n: int, block: int = 1024) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -78,7 +79,8 @@ def test_draw_order_is_the_documented_one():
 @pytest.mark.parametrize("kwargs", [
     {"rate": 0.0}, {"rate": -1.0}, {"rate": float("nan")}, {"rate": 10.0, "jitter": 0.95},
     {"rate": 10.0, "jitter": -0.1}, {"rate": 10.0, "dropout": 1.0}, {"rate": 10.0, "gap": -1.0},
-    {"rate": 10.0, "gap_at": -1.0}, {"rate": 10.0, "seed": -3}, {"rate": 10.0, "seed": 1.5}])
+    {"rate": 10.0, "gap_at": -1.0}, {"rate": 10.0, "seed": -3}, {"rate": 10.0, "seed": 1.5},
+    {"rate": 10.0, "latency": -0.1}, {"rate": 10.0, "latency": float("inf")}])
 def test_bad_specs_raise(kwargs):
     with pytest.raises(ValidationError):
         SamplingSpec(**kwargs)
@@ -124,3 +126,26 @@ def test_take_at_a_command_arrival_splits_the_interval_the_plant_flies():
     assert clock.take(30_000_000) == pytest.approx(0.03)  # a command arrives at 30 ms
     assert clock.elapsed(30_000_000) == 0.0
     assert clock.take(wait) == pytest.approx(wait * 1e-9 - 0.03)  # the sample at 100 ms
+
+
+@pytest.mark.parametrize("rate, latency, samples", [(50.0, 0.1, 5), (10.0, 0.1, 1), (10.0, 0.0, 0),
+                                                    (250.0, 0.013, 3), (30.0, 0.01, 0)])
+def test_latency_is_held_in_whole_samples(rate, latency, samples):
+    assert SamplingSpec(rate, latency=latency).delay_samples == samples
+
+
+def test_delay_line_sends_each_sample_that_many_samples_later_and_counts_the_lost_ones():
+    """Sample i leaves with the push of sample i + k; a lost sample (None) holds its place and
+    never leaves as a message; clear() forgets what is held (a new episode)."""
+    line: DelayLine[int] = DelayLine(3)
+    lost = {4, 5, 9}
+    sent = [(i, line.push(None if i in lost else i)) for i in range(12)]
+    assert [out for _, out in sent[:3]] == [None, None, None]  # nothing due yet
+    assert {i: out for i, out in sent[3:]} == {i: (None if i - 3 in lost else i - 3) for i in range(3, 12)}
+    assert len(line) == 3
+    line.clear()
+    assert len(line) == 0 and line.push(20) is None
+    now = DelayLine(0)
+    assert now.push(7) == 7 and now.push(None) is None and len(now) == 0
+    with pytest.raises(ValidationError):
+        DelayLine(-1)

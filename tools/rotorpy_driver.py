@@ -27,8 +27,9 @@ stamped k*dt; the driver publishes it, waits for the command stamped k*dt, holds
 and publishes odometry every dt, stamped with the node clock. With ``odom_rate`` > 0 (realtime
 only) the samples follow a core.model.sampling schedule instead, with plant_node's parameters
 and checks (``odom_rate`` Hz, ``odom_jitter``, ``odom_dropout``, ``odom_outage`` s at
-``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each sample integrates the *measured*
-node-clock interval since the previous one with the commands in force over it, each from its
+``odom_outage_at`` s, ``odom_seed``, ``odom_latency`` s each published sample is held back;
+docs/maths.md §11.4): each sample integrates the *measured* node-clock interval since the
+previous one with the commands in force over it, each from its
 arrival (RotorPy steps of about ``sim_dt``: RotorPyPlant.advance; a command arriving less than
 ``sim_dt`` / 2 after the previous sample or command flies that span too), is stamped with its
 node-clock time, and is published unless the schedule loses it; the timer is re-armed per
@@ -42,7 +43,10 @@ world-frame force on the vehicle, N, not known to the MPC: plant_node's paramete
 disturbance estimate should find is known), ``mass_scale`` (RotorPy mass / published mass),
 ``aero`` (true), ``command_timeout`` (0.5 wall s), ``max_retries`` (2), ``max_steps`` (0 = never
 pause), ``min_subscribers`` (0), ``publish_clock`` (true), ``odom_reliable`` (false),
-``world_frame`` (world), ``body_frame`` (base_link), ``odom_*`` (above; 0 = off).
+``world_frame`` (world), ``body_frame`` (base_link), ``integrator`` (RK45, RotorPy's default:
+the ``scipy.integrate.solve_ivp`` method of each RotorPy step, one of
+quad_mpc_ros.sim.rotorpy_plant.INTEGRATORS; RK23 costs half as much per step, which a realtime
+driver at 250 Hz odometry needs on a slow machine), ``odom_*`` (above; 0 = off).
 """
 from __future__ import annotations
 
@@ -69,7 +73,7 @@ from std_srvs.srv import Trigger
 from quad_mpc_ros import names
 from quad_mpc_ros.core.control.lockstep import Action, CommandHold, Lockstep, LockstepConfig, Phase, Verdict
 from quad_mpc_ros.core.control.weights import parameter_key
-from quad_mpc_ros.core.model.sampling import SampleClock, SamplingSpec
+from quad_mpc_ros.core.model.sampling import DelayLine, SampleClock, SamplingSpec
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
 from quad_mpc_ros.nodes.parameters import NodeParameters
 from quad_mpc_ros.nodes.plant_parameters import sampling
@@ -118,6 +122,7 @@ class DriverConfig:
     odom_reliable: bool
     world_frame: str
     body_frame: str
+    integrator: str = rp.INTEGRATORS[0]  # RotorPy's step method (rp.INTEGRATORS)
     sampling: SamplingSpec | None = None  # realtime odometry schedule; None: one sample per dt
 
     @property
@@ -134,7 +139,8 @@ _DEFAULTS: dict[str, Any] = {
     "initial_position": [0.0, 0.0, 1.0], "initial_yaw": 0.0, "wind": [0.0, 0.0, 0.0],
     "wind_force": [0.0, 0.0, 0.0], "mass_scale": 1.0, "aero": True, "command_timeout": 0.5,
     "max_retries": 2, "max_steps": 0, "min_subscribers": 0,
-    "publish_clock": True, "odom_reliable": False, "world_frame": "world", "body_frame": "base_link"}
+    "publish_clock": True, "odom_reliable": False, "world_frame": "world", "body_frame": "base_link",
+    "integrator": rp.INTEGRATORS[0]}
 
 
 def declare(node: Node) -> DriverConfig:
@@ -161,7 +167,9 @@ def declare(node: Node) -> DriverConfig:
                        vectors["initial_position"], floats["initial_yaw"], vectors["wind"],
                        vectors["wind_force"], floats["mass_scale"], bool(v["aero"]), lockstep,
                        bool(v["publish_clock"]), bool(v["odom_reliable"]), str(v["world_frame"]),
-                       str(v["body_frame"]), sampling(NodeParameters(node), str(v["mode"])))
+                       str(v["body_frame"]), str(v["integrator"]),
+                       sampling(NodeParameters(node), str(v["mode"])))
+    rp.integrator_options(cfg.integrator)  # checked now (ConfigError, a ValueError)
     _ = cfg.substeps  # checked now
     return cfg
 
@@ -175,7 +183,7 @@ class RotorPyDriver(Node):
         params = rp.with_mass_scale(rp.vehicle_params(self.cfg.vehicle), self.cfg.mass_scale)
         wind = rp.constant_wind(self.cfg.wind) if any(self.cfg.wind) else None
         self.plant = rp.RotorPyPlant(params, self.cfg.sim_dt, wind, self.cfg.aero,
-                                     external_force=self.cfg.wind_force)
+                                     rp.integrator_options(self.cfg.integrator), self.cfg.wind_force)
         self.hover = (float(params["mass"]) * rp.ROTORPY_G, np.zeros(3))
         self.lockstep = Lockstep(self.cfg.lockstep)
         self.rejected_commands, self._diverged_logged, self._ticks = 0, False, 0
@@ -189,6 +197,9 @@ class RotorPyDriver(Node):
         self.create_service(Trigger, names.RESET, self._on_reset)
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
         self._samples: SampleClock | None = None
+        # published samples held back by odom_latency: (RotorPy's odometry, stamp)
+        self._late: DelayLine[tuple[tuple[np.ndarray, ...], Time]] = DelayLine(
+            0 if self.cfg.sampling is None else self.cfg.sampling.delay_samples)
         if lockstep:
             self.create_timer(min(0.05, self.cfg.lockstep.command_timeout / 2.0), self._tick, clock=steady)
         elif self.cfg.sampling is None:
@@ -199,9 +210,11 @@ class RotorPyDriver(Node):
         self.get_logger().info(
             f"RotorPy {self.cfg.vehicle} (mass x {self.cfg.mass_scale}, wind {list(self.cfg.wind)} m/s, "
             f"wind force {list(self.cfg.wind_force)} N, aero {self.cfg.aero}), {self.cfg.mode}, dt "
-            f"{self.cfg.dt} s, sim_dt {self.cfg.sim_dt} s, start {list(self.cfg.initial_position)}"
+            f"{self.cfg.dt} s, sim_dt {self.cfg.sim_dt} s ({self.cfg.integrator}), start "
+            f"{list(self.cfg.initial_position)}"
             + ("" if s is None else f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out "
-               f"{s.dropout:g}, gap {s.gap:g} s at {s.gap_at:g} s, seed {s.seed})"))
+               f"{s.dropout:g}, outage {s.gap:g} s at {s.gap_at:g} s, {s.delay_samples} samples late, "
+               f"seed {s.seed})"))
         self._start_episode()
 
     # -- episode ---------------------------------------------------------------------------
@@ -215,18 +228,23 @@ class RotorPyDriver(Node):
             self._offer()
             return
         now = self.get_clock().now()
-        self._publish(now.to_msg())
-        if self.cfg.sampling is not None:  # sample 0 of a new schedule
-            self._samples = SampleClock(self.cfg.sampling, now.nanoseconds)
-            self._arm_sample(self._samples, now.nanoseconds)
+        if self.cfg.sampling is None:
+            self._publish(now.to_msg())
+            return
+        self._late.clear()  # the old episode's held samples are never sent
+        self._send_sample(now)  # sample 0 of a new schedule
+        self._samples = SampleClock(self.cfg.sampling, now.nanoseconds)
+        self._arm_sample(self._samples, now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:
         return self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count()
 
-    def _publish(self, stamp: Time) -> None:
+    def _publish(self, stamp: Time, odometry: tuple[np.ndarray, ...] | None = None) -> None:
+        """``odometry`` (position, quaternion, body velocity, body rate; default RotorPy's
+        now) stamped ``stamp``, and the lockstep clock."""
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=stamp))
-        pos, quat, v_body, w_body = self.plant.odometry()
+        pos, quat, v_body, w_body = self.plant.odometry() if odometry is None else odometry
         msg = self._odom
         msg.header.stamp = stamp
         p, o, lin, ang = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, \
@@ -336,11 +354,17 @@ class RotorPyDriver(Node):
             return
         now = self.get_clock().now()
         self._fly_to(samples, now.nanoseconds)
-        if samples.published:
-            self._publish(now.to_msg())
+        self._send_sample(now, samples.published)
         # armed from the clock after the work: RotorPy takes milliseconds per sample, which the
         # timer's reset (from now) would otherwise add to every interval
         self._arm_sample(samples, self.get_clock().now().nanoseconds)
+
+    def _send_sample(self, now: Any, published: bool = True) -> None:
+        """The sample taken at ``now`` (an rclpy Time; ``published`` False: lost), held back by
+        ``odom_latency`` (at once without one; plant_node's rule): sends the one due."""
+        taken = (tuple(a.copy() for a in self.plant.odometry()), now.to_msg()) if published else None
+        if (due := self._late.push(taken)) is not None:
+            self._publish(due[1], due[0])
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.cfg.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):

@@ -30,7 +30,9 @@ after that step; ``min_subscribers`` holds each step until ``odom`` has that man
 hover thrust, zero torques), node-clock stamps. Non-finite wrenches are rejected and counted.
 With ``odom_rate`` 0 (default) the timer ticks every ``dt`` and each tick integrates one ``dt``.
 With ``odom_rate`` > 0 the samples follow a core.model.sampling schedule (``odom_jitter``,
-``odom_dropout``, ``odom_outage`` at ``odom_outage_at`` s, ``odom_seed``; docs/maths.md §11.4): each
+``odom_dropout``, ``odom_outage`` at ``odom_outage_at`` s, ``odom_seed``, ``odom_latency``: a
+published sample held back that long, in whole samples, stamped with its sample time, unlike
+a sensor model's delay, whose stale state carries the current stamp; docs/maths.md §11.4): each
 tick integrates the *measured* node-clock interval since the previous sample (``Plant.advance``,
 sub-steps no longer than dt / ``substeps``) with the commands in force over it, each from its
 arrival (the plant is integrated up to an arriving command with the one before), and stamps
@@ -74,7 +76,7 @@ from .. import names
 from ..core.control.lockstep import CommandHold, Lockstep
 from ..core.experiments.episode import hover_state
 from ..core.model.dynamics import Plant
-from ..core.model.sampling import SampleClock
+from ..core.model.sampling import DelayLine, SampleClock
 from . import conversions, plant_lockstep, plant_parameters
 from .diagnostics import Liveness
 from .lifecycle import ManagedEntities, publish_live
@@ -144,6 +146,9 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._diag_pub = e.publisher(DiagnosticArray, names.DIAGNOSTICS, MONITOR_QOS)  # also inactive
         self._cmd_sub = e.subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS)
         self._samples: SampleClock | None = None  # the odometry schedule's, from activation
+        # published samples held back by odom_latency: (state floats, stamp)
+        self._late: DelayLine[tuple[list[float], Any]] = DelayLine(
+            0 if self.cfg.sampling is None else self.cfg.sampling.delay_samples)
         if self.mode == "lockstep":
             e.timer(min(0.05, self.command_timeout / 2.0), self._stepper.tick)
         elif self.cfg.sampling is None:
@@ -207,20 +212,35 @@ class PlantNode(ProcessHooks, LifecycleNode):
             self._stepper.offer()
             return
         now = self.get_clock().now()
-        self._publish(now.to_msg())
-        if self.cfg.sampling is not None:  # sample 0 of a new schedule
-            self._samples = samples = SampleClock(self.cfg.sampling, now.nanoseconds)
-            self._arm_sample(samples, now.nanoseconds)
+        if self.cfg.sampling is None:
+            self._publish(now.to_msg())
+            return
+        self._late.clear()  # the old episode's held samples are never sent
+        self._send_sample(now)  # sample 0 of a new schedule
+        self._samples = samples = SampleClock(self.cfg.sampling, now.nanoseconds)
+        self._arm_sample(samples, now.nanoseconds)
 
     def _graph(self) -> tuple[int, int]:  # (controllers, odometry readers)
         return (self._cmd_sub.get_publisher_count(), self._odom_pub.get_subscription_count())
 
-    def _publish(self, stamp: Any) -> None:
+    def _publish(self, stamp: Any, state: list[float] | None = None) -> None:
+        """Odometry of ``state`` (12 floats; default: the plant's now, as the sensor sees it)
+        stamped ``stamp``, and the lockstep clock."""
         if self._clock_pub is not None:
             self._clock_msg.clock = stamp
             self._clock_pub.publish(self._clock_msg)
-        s = self._plant.observe().tolist() if self._observed else self._plant.floats
+        s = self._observed_state() if state is None else state
         publish_live(self, self._odom_pub, self._odom.fill(s, stamp))
+
+    def _observed_state(self) -> list[float]:
+        return self._plant.observe().tolist() if self._observed else list(self._plant.floats)
+
+    def _send_sample(self, now: Any, published: bool = True) -> None:
+        """The schedule's sample taken at ``now`` (an rclpy Time; ``published`` False: lost),
+        held back by ``odom_latency`` (DelayLine; at once without one): sends the one due."""
+        due = self._late.push((self._observed_state(), now.to_msg()) if published else None)
+        if due is not None:
+            self._publish(due[1], due[0])
 
     @property
     def state(self) -> np.ndarray:
@@ -282,13 +302,13 @@ class PlantNode(ProcessHooks, LifecycleNode):
 
     def _on_sample_tick(self) -> None:
         """A sample of the odometry schedule: integrate up to now with the command in force
-        (:meth:`_fly_to`), publish it unless the schedule loses it, arm the next one."""
+        (:meth:`_fly_to`), publish it (after ``odom_latency``) unless the schedule loses it,
+        arm the next one."""
         if (samples := self._samples) is None or not self._is_active():
             return
         now = self.get_clock().now()
         self._fly_to(samples, now.nanoseconds)
-        if samples.published:
-            self._publish(now.to_msg())
+        self._send_sample(now, samples.published)
         self._arm_sample(samples, now.nanoseconds)
 
     def _publish_diagnostics(self) -> None:

@@ -13,7 +13,9 @@ commands read the file. None given: the paper's plant, bit for bit.
 
 Odometry rate (:func:`sampling`, ``realtime`` only): ``odom_rate`` (Hz, 0 = one sample per
 ``dt``, the timer of the fixed step), ``odom_jitter``, ``odom_dropout``, ``odom_outage`` /
-``odom_outage_at`` and ``odom_seed`` make a core.model.sampling schedule. **Choice:** set in
+``odom_outage_at``, ``odom_seed`` and ``odom_latency`` (each published sample held back that
+long, rounded to whole samples, stamped with its sample time) make a core.model.sampling
+schedule. **Choice:** set in
 ``lockstep`` mode (whose protocol is one message per ``dt``) they are rejected, not ignored, as
 are a jitter, drop-out or gap without an ``odom_rate``: a test that thinks it injects
 imperfections must not silently fly a clean stream. The outage is ``odom_outage``, not
@@ -102,7 +104,9 @@ SAMPLING_PARAMETERS = (
     ("odom_dropout", 0.0, f"realtime: probability a sample is not published, [0, {MAX_DROPOUT}]"),
     ("odom_outage", 0.0, "realtime: s without published odometry (0 = none)"),
     ("odom_outage_at", 0.0, "realtime: start of odom_outage (s after the episode start)"),
-    ("odom_seed", 0, "realtime: seed of the jitter and drop-out draws"))
+    ("odom_seed", 0, "realtime: seed of the jitter and drop-out draws"),
+    ("odom_latency", 0.0, "realtime: s each published sample is held back, rounded to whole "
+     "samples (stamp: its sample time)"))
 
 
 def sampling(params: NodeParameters, mode: str) -> SamplingSpec | None:
@@ -131,7 +135,7 @@ def sampling(params: NodeParameters, mode: str) -> SamplingSpec | None:
         return None
     try:
         return SamplingSpec(rate, values["odom_jitter"], values["odom_dropout"], values["odom_outage"],
-                            values["odom_outage_at"], seed)
+                            values["odom_outage_at"], seed, values["odom_latency"])
     except ValidationError as exc:  # every bound is checked above; kept as a ConfigError anyway
         raise ConfigError(f"odometry schedule (parameters odom_*): {exc}") from None
 
@@ -182,4 +186,7 @@ def describe(cfg: PlantConfig, position: np.ndarray, yaw: float) -> str:
 def _describe_sampling(s: SamplingSpec) -> str:
     """The odometry schedule in words (for :func:`describe`)."""
     return (f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out {s.dropout:g}"
-            + (f", a {s.gap:g} s gap at {s.gap_at:g} s" if s.gap > 0.0 else "") + f", seed {s.seed})")
+            + (f", a {s.gap:g} s gap at {s.gap_at:g} s" if s.gap > 0.0 else "")
+            + (f", {s.delay_samples} samples ({s.delay_samples / s.rate:g} s) late"
+               if s.latency > 0.0 else "")
+            + f", seed {s.seed})")

@@ -51,6 +51,11 @@ VEHICLES = {
     "crazyflie": "rotorpy.vehicles.crazyflie_params",  # Bitcraze Crazyflie 2.0, 30 g
     "iris": "",  # 3DR Iris of PX4's Gazebo SITL, 1.5 kg: iris_params()
 }
+#: The explicit ``scipy.integrate.solve_ivp`` methods a RotorPy plant may step with (its
+#: ``integrator_kwargs``), RotorPy's default first. RK45 evaluates RotorPy's equations of motion
+#: 8 times per accepted step (about 1.6 ms for the Hummingbird here), RK23 4 times: at 250 Hz
+#: odometry a realtime driver has 4 ms per sample for both the step and its messages.
+INTEGRATORS = ("RK45", "RK23", "DOP853")
 #: RotorPy's gravity (hard-coded in its Multirotor), m/s^2.
 ROTORPY_G = 9.81
 #: Relative size of an off-diagonal inertia product that the diagonal model may ignore.
@@ -272,11 +277,11 @@ class RotorPyPlant:
     ``mass`` for a mass error); sim_dt: one step (s); wind: a RotorPy wind profile (default: no
     wind), asked before each step at the step's start as RotorPy's ``simulate`` does; aero:
     RotorPy's aerodynamic forces; integrator_kwargs: for ``scipy.integrate.solve_ivp`` (RotorPy's
-    default: RK45); external_force: a constant world-frame force (3,) N on the vehicle (e.g. a
-    known wind force, which RotorPy's wind profiles, velocities, give only through its drag
-    model; default none). Starts at rest at the origin with the rotors at hover speed
-    (:meth:`reset`). Raises RotorPyMissingError without RotorPy, ValidationError for a bad
-    ``sim_dt`` or force.
+    default: RK45; :func:`integrator_options`); external_force: a constant world-frame force
+    (3,) N on the vehicle (e.g. a known wind force, which RotorPy's wind profiles, velocities,
+    give only through its drag model; default none). Starts at rest at the origin with the
+    rotors at hover speed (:meth:`reset`). Raises RotorPyMissingError without RotorPy,
+    ValidationError for a bad ``sim_dt`` or force.
     """
 
     def __init__(self, params: Mapping[str, Any], sim_dt: float = 0.01, wind: WindProfile | None = None,
@@ -360,6 +365,15 @@ class RotorPyPlant:
     def tilt(self) -> float:
         """:func:`tilt` of the current state (rad)."""
         return tilt(self.state)
+
+
+def integrator_options(method: str) -> dict[str, Any] | None:
+    """RotorPyPlant's ``integrator_kwargs`` for a method of :data:`INTEGRATORS`: None for
+    RotorPy's default (RK45, its own settings), else ``{"method": method}`` with solve_ivp's
+    default tolerances, which RotorPy's default uses too. Raises ConfigError for another name."""
+    if method not in INTEGRATORS:
+        raise ConfigError(f"integrator must be one of {list(INTEGRATORS)}, got {method!r}")
+    return None if method == INTEGRATORS[0] else {"method": method}
 
 
 def constant_wind(velocity: frames.Vector) -> WindProfile:

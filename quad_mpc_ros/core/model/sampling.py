@@ -14,10 +14,18 @@ published: the vehicle flies on) when a uniform draw in [0, 1) is below ``dropou
 schedule time lies strictly inside the gap (``gap_at``, ``gap_at + gap``). The draws come from
 one numpy Generator seeded by ``seed``, in blocks of ``block`` samples: ``block`` jitter draws,
 then ``block`` loss draws (sample i uses jitter draw i - 1 and loss draw i).
+
+``latency`` (s) holds each published sample back by :attr:`SamplingSpec.delay_samples` =
+round(latency · rate) samples (:class:`DelayLine`): it keeps the stamp of its sample time and
+is sent with the sample taken that many periods later, so a receiver reads it that much late
+(the latency rounded to whole periods; under jitter, the sum of those intervals): a vehicle's
+transport and estimator delay, known, for testing latency compensation.
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -31,13 +39,16 @@ MAX_DROPOUT = 0.9
 #: Samples drawn per refill of a long-running schedule (the node's).
 DEFAULT_BLOCK = 1024
 
+T = TypeVar("T")
+
 
 @dataclass(frozen=True)
 class SamplingSpec:
     """A sampling schedule: ``rate`` (Hz, > 0), ``jitter`` (relative, [0, 0.9]: intervals
     uniform in [1 - jitter, 1 + jitter] / rate), ``dropout`` (probability a sample is lost,
     [0, 0.9]), ``gap`` (s without published samples, 0 = none) starting at ``gap_at`` (s of
-    schedule time), ``seed`` (int). Raises ValidationError on a bad value."""
+    schedule time), ``seed`` (int), ``latency`` (s >= 0 each published sample is held back:
+    :class:`DelayLine`, :attr:`delay_samples`). Raises ValidationError on a bad value."""
 
     rate: float
     jitter: float = 0.0
@@ -45,6 +56,7 @@ class SamplingSpec:
     gap: float = 0.0
     gap_at: float = 0.0
     seed: int = 0
+    latency: float = 0.0
 
     def __post_init__(self) -> None:
         finite_float(self.rate, "rate", strictly_positive=True)
@@ -55,11 +67,17 @@ class SamplingSpec:
         finite_float(self.gap, "gap", minimum=0.0)
         finite_float(self.gap_at, "gap_at", minimum=0.0)
         integer(self.seed, "seed", 0)
+        finite_float(self.latency, "latency", minimum=0.0)
 
     @property
     def period(self) -> float:
         """Nominal interval 1 / rate (s)."""
         return 1.0 / self.rate
+
+    @property
+    def delay_samples(self) -> int:
+        """Samples each published one is held back: round(latency · rate)."""
+        return round(self.latency * self.rate)
 
 
 class SampleSchedule:
@@ -151,3 +169,28 @@ class SampleClock:
             return 0.0
         self.last_ns = int(now_ns)
         return interval
+
+
+class DelayLine(Generic[T]):
+    """Samples held back by a whole number of sample periods: each :meth:`push` (one per sample
+    taken, published or lost) returns what was pushed ``samples`` pushes earlier, so at a steady
+    rate every published sample is sent ``samples`` periods after it was taken (its stamp), the
+    wake-up jitter of the timer not mattering. ``samples`` 0: at once. Raises ValidationError
+    for a negative count."""
+
+    def __init__(self, samples: int) -> None:
+        self.samples = integer(samples, "samples", 0)
+        self._queue: deque[T | None] = deque()
+
+    def push(self, sample: T | None) -> T | None:
+        """Take ``sample`` (None: a lost one, held for the count only); the sample now due, or
+        None (none yet, or a lost one)."""
+        self._queue.append(sample)
+        return self._queue.popleft() if len(self._queue) > self.samples else None
+
+    def clear(self) -> None:
+        """Drop what is held (a new episode: the old one's samples are never sent)."""
+        self._queue.clear()
+
+    def __len__(self) -> int:
+        return len(self._queue)
