@@ -339,6 +339,28 @@ def test_offset_step_is_the_optimum_of_the_rolled_out_cost(rng, reference):
 
 
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_fixed_target_closed_form_with_d_is_the_qp_and_the_constant_reference(solver):
+    """Toward a fixed target with d, the closed form (the paper step's maps, bounds shifted by
+    the steady state) is the QP's optimum when no bound is active, and the step along the same
+    target given as a constant reference (its own maps, C = 0)."""
+    d = np.array([0.7, -0.4, 0.3])
+    x = hover_state((1.2, 0.3, 0.9))
+    x[6:9] = [0.1, 0.2, 0.0]
+    target = np.array([1.0, 0.0, 1.0, 0.0])
+    fast = MPC().solve(x, target, disturbance=d)
+    assert fast.method == "closed_form"
+    qp = MPC(options=MpcOptions(solver=solver, fast_path=False)).solve(x, target, disturbance=d)
+    assert qp.method == "qp"
+    np.testing.assert_allclose(fast.u, qp.u, atol=1e-6)
+    np.testing.assert_allclose(fast.g, qp.g, atol=1e-6)
+    along = MPC().solve(x, Reference.constant(target, 30), disturbance=d)
+    assert along.method == "closed_form"
+    np.testing.assert_allclose(fast.u, along.u, atol=1e-12)
+    np.testing.assert_allclose(fast.predicted_states, along.predicted_states, atol=1e-9)
+    assert fast.cost == pytest.approx(along.cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
 def test_qp_bounds_hold_on_absolute_states_with_offsets(paper_start, solver, params):
     mpc = MPC(q=AGGRESSIVE_Q, r=AGGRESSIVE_R, options=MpcOptions(solver=solver))
     d = np.array([4.0, -3.0, -6.0])  # tilt of the steady state ~0.2 rad, thrust offset +6 N
