@@ -76,7 +76,7 @@ from quad_mpc_ros.core.control.weights import parameter_key
 from quad_mpc_ros.core.model.sampling import DelayLine, SampleClock, SamplingSpec
 from quad_mpc_ros.core.model.vehicle import resolve_vehicle
 from quad_mpc_ros.nodes.parameters import NodeParameters
-from quad_mpc_ros.nodes.plant_parameters import sampling
+from quad_mpc_ros.nodes.plant_parameters import describe_sampling, sampling
 from quad_mpc_ros.nodes.process import NodeProgram, run_node
 from quad_mpc_ros.sim import rotorpy_plant as rp
 
@@ -211,10 +211,7 @@ class RotorPyDriver(Node):
             f"RotorPy {self.cfg.vehicle} (mass x {self.cfg.mass_scale}, wind {list(self.cfg.wind)} m/s, "
             f"wind force {list(self.cfg.wind_force)} N, aero {self.cfg.aero}), {self.cfg.mode}, dt "
             f"{self.cfg.dt} s, sim_dt {self.cfg.sim_dt} s ({self.cfg.integrator}), start "
-            f"{list(self.cfg.initial_position)}"
-            + ("" if s is None else f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out "
-               f"{s.dropout:g}, outage {s.gap:g} s at {s.gap_at:g} s, {s.delay_samples} samples late, "
-               f"seed {s.seed})"))
+            f"{list(self.cfg.initial_position)}" + ("" if s is None else describe_sampling(s)))
         self._start_episode()
 
     # -- episode ---------------------------------------------------------------------------

@@ -180,11 +180,12 @@ def describe(cfg: PlantConfig, position: np.ndarray, yaw: float) -> str:
             f"start {position.tolist()} "
             f"yaw {yaw}, command timeout {cfg.command_timeout} s"
             + (f", {ls.max_retries} retries, max_steps {ls.max_steps}" if cfg.mode == "lockstep" else "")
-            + (_describe_sampling(cfg.sampling) if cfg.sampling is not None else ""))
+            + (describe_sampling(cfg.sampling) if cfg.sampling is not None else ""))
 
 
-def _describe_sampling(s: SamplingSpec) -> str:
-    """The odometry schedule in words (for :func:`describe`)."""
+def describe_sampling(s: SamplingSpec) -> str:
+    """The odometry schedule in words, for a plant's start-up line (:func:`describe`; the
+    RotorPy driver's)."""
     return (f", odometry at {s.rate:g} Hz (jitter {s.jitter:g}, drop-out {s.dropout:g}"
             + (f", a {s.gap:g} s gap at {s.gap_at:g} s" if s.gap > 0.0 else "")
             + (f", {s.delay_samples} samples ({s.delay_samples / s.rate:g} s) late"
