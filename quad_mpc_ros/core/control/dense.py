@@ -182,9 +182,7 @@ class DenseFormulation:
         if self.options.fast_path:
             maps = self.problem.maps
             w = maps.cf_step @ dx0  # [dU_0; U1 - Ue1; bounded states] at G = M dX0
-            y = w[4:] + maps.cf_add
-            inside = (maps.cf_lo <= y) & (y <= maps.cf_hi)  # eq. 12 row by row
-            if np.count_nonzero(inside) == len(y):  # every bound holds: the QP optimum
+            if self._within_bounds(w[4:] + maps.cf_add):  # every bound holds: the QP optimum
                 return self._closed_form_solution(dx0, target, w[:4], t0)
         g, status, iters = self._solve_qp(dx0)
         if g is None or not (math.isfinite(g.sum()) or np.isfinite(g).all()):  # finite sum: no inf/NaN
@@ -304,10 +302,16 @@ class DenseFormulation:
         ``w`` = cf_step e0: its U1 rows shifted by the reference's thrust offsets u1_ref (N,),
         its angle rows by the reference's angles s_ref (B,) (eq. 12 row by row, as the paper
         step's check)."""
-        maps, n = self.problem.maps, self._n
-        y = w[4:] + maps.cf_add
+        n = self._n
+        y = w[4:] + self.problem.maps.cf_add
         y[:n] += u1_ref
         y[n:] += s_ref
+        return self._within_bounds(y)
+
+    def _within_bounds(self, y: np.ndarray) -> bool:
+        """Eq. 12 row by row on the closed form's (N + B,) [absolute U1; bounded states]:
+        cf_lo <= y <= cf_hi everywhere."""
+        maps = self.problem.maps
         return bool(np.count_nonzero((maps.cf_lo <= y) & (y <= maps.cf_hi)) == len(y))
 
     def _closed_form_shifted(self, tr: Tracking, v0: np.ndarray, t0: float,
