@@ -17,8 +17,17 @@ on each message. The default noiseless hover leaves d̂ at exactly 0, so every s
 paper's closed-form step; with noise d̂ moves and every step is the offset-free tracking step
 (docs/maths.md §11), the dearer one a real vehicle's odometry gets.
 
-Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20] [--noise 0.002]``; prints one
-JSON line.
+``--reference``: first the same stream against a bare rclpy echo (``bench_ros.py``'s, on the
+events executor, mpc_node's QoS): it answers each message with a constant-work
+``WrenchStamped`` and nothing else, the floor any Python node pays for these messages on this
+host; the result adds its figures (``reference_echo``) and the CPU per answer over the echo's
+(``cpu_ratio_to_echo``), a figure that depends less on which host the VM runs on.
+
+``--param NAME:=VALUE`` (repeatable): an extra ``mpc_node`` parameter, e.g. ``command_rate:=10.0``
+or ``latency_compensation:=true``, to price a setting on the same stream.
+
+Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20] [--noise 0.002] [--param ...]
+[--reference]``; prints one JSON line.
 """
 from __future__ import annotations
 
@@ -92,11 +101,30 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
             "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1)}
 
 
+def _measure(argv_node: list[str], env: dict, args: argparse.Namespace) -> dict:
+    """Start the process ``argv_node``, drive it (``_drive``), stop it; its figures."""
+    log = open(Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_mpc_cpu_{os.getpid()}.log", "w")  # noqa: SIM115 (closed below)
+    proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/", env=env)
+    try:
+        return _drive(args.rate, args.seconds, proc.pid, args.noise)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--noise", type=float, default=0.0, help="odometry noise, m and m/s (0: none)")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="an extra mpc_node parameter (repeatable), e.g. command_rate:=10.0")
+    ap.add_argument("--reference", action="store_true",
+                    help="first the same stream against a bare rclpy echo (bench_ros.py's)")
     args = ap.parse_args(argv)
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
     from quad_mpc_ros.suite import child_env
@@ -107,19 +135,22 @@ def main(argv: list[str] | None = None) -> int:
     ensure_ament_prefix_path(environ=os.environ)
     argv_node = [sys.executable, "-m", "quad_mpc_ros.nodes.mpc_node", "--ros-args",
                  "-p", "offset_free:=true", "-p", "publish_path:=false", "-p", "publish_markers:=false"]
-    log = open(Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_mpc_cpu_{os.getpid()}.log", "w")  # noqa: SIM115 (closed below)
-    # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
-    proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/", env=child_env())
+    for param in args.param:
+        argv_node += ["-p", param]
     try:
-        res = _drive(args.rate, args.seconds, proc.pid, args.noise)
+        ref = None
+        if args.reference:  # the floor any rclpy node pays for these messages on this host
+            echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
+                    str(args.seconds + 120.0), "node-qos"]
+            ref = _measure(echo, child_env(), args)
+        # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
+        res = _measure(argv_node, child_env(), args)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
         claim.release()
+    if ref is not None:
+        ref["echo_cpu_percent"] = ref.pop("mpc_node_cpu_percent")
+        res["reference_echo"] = ref
+        res["cpu_ratio_to_echo"] = res["cpu_ms_per_answer"] / ref["cpu_ms_per_answer"]
     print(json.dumps(res))
     return 0
 

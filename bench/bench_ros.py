@@ -209,9 +209,10 @@ def _make_spinner(kind: str, node, subs):
     raise ValueError(f"executor must be one of {PINGPONG_EXECUTORS}, got {kind!r}")
 
 
-def _pp_echo(kind: str, timeout: float) -> None:
+def _pp_echo(kind: str, timeout: float, node_qos: bool = False) -> None:
     """Child process: answers every Odometry on ``odom`` with a WrenchStamped (same stamp) on
-    ``cmd/wrench`` - the MPC node's messages with no work in between. Ends on ``pp_stop``."""
+    ``cmd/wrench`` - the MPC node's messages with no work in between. Ends on ``pp_stop``.
+    ``node_qos``: mpc_node's own odometry and command QoS (best-effort odometry, depth 5)."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -219,7 +220,12 @@ def _pp_echo(kind: str, timeout: float) -> None:
 
     rclpy.init()
     node = rclpy.create_node("pp_echo")
-    pub = node.create_publisher(WrenchStamped, "cmd/wrench", _qos())
+    odom_qos = cmd_qos = _qos()
+    if node_qos:
+        from quad_mpc_ros.nodes import qos
+
+        odom_qos, cmd_qos = qos.ODOM_SUB_QOS, qos.COMMAND_QOS
+    pub = node.create_publisher(WrenchStamped, "cmd/wrench", cmd_qos)
     out = WrenchStamped()
     stop = [False]
 
@@ -228,7 +234,7 @@ def _pp_echo(kind: str, timeout: float) -> None:
         out.wrench.force.z = m.pose.pose.position.z  # depends on the input, as a command does
         pub.publish(out)
 
-    subs = [node.create_subscription(Odometry, "odom", on_odom, _qos()),
+    subs = [node.create_subscription(Odometry, "odom", on_odom, odom_qos),
             node.create_subscription(Empty, "pp_stop", lambda _m: stop.__setitem__(0, True), 10)]
     spin, close = _make_spinner(kind, node, subs)
     end = time.monotonic() + timeout
@@ -562,7 +568,7 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) >= 3 and sys.argv[1] == "--pp-echo":
-        _pp_echo(sys.argv[2], float(sys.argv[3]))
+        _pp_echo(sys.argv[2], float(sys.argv[3]), node_qos=sys.argv[4:5] == ["node-qos"])
     elif len(sys.argv) >= 3 and sys.argv[1] == "--pp-driver":
         print(json.dumps(_pp_driver(int(sys.argv[2]), sys.argv[3], timeout=60 + int(sys.argv[2]) * 0.05,
                                     pids=[int(a) for a in sys.argv[4:]])))
