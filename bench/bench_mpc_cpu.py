@@ -41,7 +41,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from bench_ros import _cpu_s, _domain  # noqa: E402  (the bench folder's shared helpers)
+from bench_ros import _cpu_s, _domain, _stop  # noqa: E402  (the bench folder's shared helpers)
 
 
 def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
@@ -108,11 +108,7 @@ def _measure(argv_node: list[str], env: dict, args: argparse.Namespace) -> dict:
     try:
         return _drive(args.rate, args.seconds, proc.pid, args.noise)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        _stop(proc)
         log.close()
 
 

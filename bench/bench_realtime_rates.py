@@ -57,7 +57,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from bench_ros import _domain  # noqa: E402  (the bench folder's shared helpers)
+from bench_ros import _domain, _stop  # noqa: E402  (the bench folder's shared helpers)
 
 WIND = (1.0, 0.0, 0.0)
 GOAL = (1.0, 0.0, 0.0)
@@ -285,11 +285,7 @@ def run_case(case: Case, settle: float, seconds: float, logdir: Path, setup: Pla
         return {"stream": case.name, **analyse(probe.odom, probe.cmd, probe.dist, t0, setup.wind)}
     finally:
         for p in reversed(procs):
-            p.terminate()
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            _stop(p)
         probe.close()
 
 

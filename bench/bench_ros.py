@@ -337,6 +337,16 @@ def run_pingpong(n: int, kind: str = "single", driver_kind: str | None = None) -
     return res
 
 
+def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> None:
+    """Terminate a child process and reap it (killed if it has not ended after ``timeout`` s)."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def _domain():
     sys.path.insert(0, str(HERE.parent / "test"))
     try:
@@ -500,12 +510,7 @@ def _run_one(n: int, mpc_params: list[str], code: str | None = None,
         res = {"available": False, "reason": "probe timed out"}
     finally:
         for p, log in procs:
-            p.terminate()
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            _stop(p)
             log.close()
         claim.release()
     res["domain_id"] = claim.domain_id
