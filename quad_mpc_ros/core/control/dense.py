@@ -319,9 +319,8 @@ class DenseFormulation:
         """The closed-form step toward a fixed target: u from v0 (4,) = v_0 at G = M e0; the
         perturbations and the plan ([v; e] = cf_plan e0, eqs. 9-11) when first read, as the
         paper's closed-form step."""
-        lim, n, ue, prob = self._lim, self._n, self._ue, self.problem
-        u = ue + tr.r_inputs[0] + v0
-        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        n, prob = self._n, self.problem
+        u = self._tracking_input(tr, v0)
         if not _finite(u):
             return self._shifted_fallback(tr, "non-finite input", 0, t0, d)
         u_sent, e0 = u.copy(), tr.e0  # the caller owns u
@@ -354,9 +353,7 @@ class DenseFormulation:
         """Solution from perturbations g (4N,) and plan [v_0..v_{N-1}; e_1..e_N]. Only u is
         computed now; the plan's arrays and costs when first read (MpcSolution), from the same
         expressions."""
-        lim, ue = self._lim, self._ue
-        u = ue + tr.r_inputs[0] + plan[0:4]  # row 0 of the predicted inputs ue + r_inputs + v
-        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)  # solver tolerance only; bound is hard
+        u = self._tracking_input(tr, plan[0:4])  # row 0 of the predicted inputs ue + r_inputs + v
         if not _finite(u) or not (math.isfinite(plan.sum()) or np.isfinite(plan).all()):
             return self._shifted_fallback(tr, "non-finite input", iters, t0, d)
         self._prev_g = g
@@ -364,6 +361,14 @@ class DenseFormulation:
         return MpcSolution(u, status, method, iters, time.perf_counter() - t0,
                            np.array(d, dtype=float),
                            plan=lambda: self._shifted_plan(tr, g, plan, u_sent))
+
+    def _tracking_input(self, tr: Tracking, v0: np.ndarray) -> np.ndarray:
+        """The input sent toward a reference: u = Ue + dU_ref,0 + v_0 (4,), a new array, its
+        U1 clipped to the bounds (only solver tolerance can pass them; the bound is hard)."""
+        lim = self._lim
+        u = self._ue + tr.r_inputs[0] + v0
+        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)
+        return u
 
     def _shifted_plan(self, tr: Tracking, g: np.ndarray, plan: np.ndarray, u: np.ndarray) -> dict:
         """The plan's arrays and costs (MpcSolution's lazy fields) of perturbations g (4N,) and
@@ -380,9 +385,8 @@ class DenseFormulation:
     def _shifted_fallback(self, tr: Tracking, reason: str, iters: int, t0: float,
                           d: np.ndarray) -> MpcSolution:
         """Stabilising law around the reference, U1 clipped (docs/maths.md §5 failure mode)."""
-        lim, n, prob = self._lim, self._n, self.problem
-        u = self._ue + tr.r_inputs[0] - self.setup.k @ tr.e0
-        u[0] = min(max(u[0], lim.u1_min), lim.u1_max)
+        n, prob = self._n, self.problem
+        u = self._tracking_input(tr, -(self.setup.k @ tr.e0))  # x - y == x + (-y), bit for bit
         if not np.all(np.isfinite(u)):
             u = self._ue.copy()
         self._prev_g = None
