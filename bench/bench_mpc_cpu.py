@@ -101,9 +101,11 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
             "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1)}
 
 
-def _measure(argv_node: list[str], env: dict, args: argparse.Namespace) -> dict:
-    """Start the process ``argv_node``, drive it (``_drive``), stop it; its figures."""
-    log = open(Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_mpc_cpu_{os.getpid()}.log", "w")  # noqa: SIM115 (closed below)
+def _measure(argv_node: list[str], env: dict, args: argparse.Namespace, name: str) -> dict:
+    """Start the process ``argv_node``, drive it (``_drive``), stop it; its figures. Its output
+    goes to ``$TMPDIR/bench_mpc_cpu_<pid>_<name>.log``."""
+    log_path = Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_mpc_cpu_{os.getpid()}_{name}.log"
+    log = open(log_path, "w")  # noqa: SIM115 (closed below)
     proc = subprocess.Popen(argv_node, stdout=log, stderr=subprocess.STDOUT, cwd="/", env=env)
     try:
         return _drive(args.rate, args.seconds, proc.pid, args.noise)
@@ -138,9 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.reference:  # the floor any rclpy node pays for these messages on this host
             echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
                     str(args.seconds + 120.0), "node-qos"]
-            ref = _measure(echo, child_env(), args)
+            ref = _measure(echo, child_env(), args, "echo")
         # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
-        res = _measure(argv_node, child_env(), args)
+        res = _measure(argv_node, child_env(), args, "mpc_node")
     finally:
         claim.release()
     if ref is not None:
