@@ -111,10 +111,26 @@ def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
     wait = clock.arm(now)
     late = now + wait + 300_000_000  # woke 0.3 s late: one long interval, measured
     assert clock.take(late) == pytest.approx((late - now) * 1e-9)
-    assert clock.arm(late) == 1  # the next sample was due during the stall: at once
-    nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
-    assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
+    t0, before = clock.t0_ns, clock.schedule.time
+    wait = clock.arm(late)  # the next sample was due during the stall: a whole interval on,
+    assert wait == pytest.approx((clock.schedule.time - before) * 1e9, abs=1)  # not at once
+    assert clock.t0_ns > t0 + 290_000_000  # the schedule's clock moved on
     assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken
+
+
+@pytest.mark.parametrize("late_ms", [1, 30, 49, 51, 75, 300])
+def test_sample_clock_never_takes_two_samples_closer_than_half_an_interval(late_ms):
+    """At 10 Hz, a wake-up ``late_ms`` late: up to half the next interval late the next sample
+    keeps its schedule time (the stream's rate holds), later it follows a whole interval on;
+    so consecutive samples are never closer than half an interval (the 1 ns wait of a caught-up
+    stall made a held-back sample 2 ms old)."""
+    clock = SampleClock(SamplingSpec(10.0), 0)
+    now = clock.arm(0)  # sample 1, on time at 100 ms
+    woke = now + clock.arm(now) + late_ms * 1_000_000  # sample 2, late
+    wait = clock.arm(woke)  # sample 3
+    on_schedule = 300_000_000 - woke
+    assert wait == (on_schedule if 2 * on_schedule >= 100_000_000 else 100_000_000)
+    assert wait >= 50_000_000
 
 
 def test_take_at_a_command_arrival_splits_the_interval_the_plant_flies():

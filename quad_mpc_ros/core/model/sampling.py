@@ -149,12 +149,17 @@ class SampleClock:
 
     def arm(self, now_ns: int) -> int:
         """Draw the next sample (:attr:`published` says if it is published); ns (>= 1) from
-        ``now_ns`` to its schedule time. A sample already due is taken at once and the
-        schedule's clock moves on to now: a stall is never caught up by a burst."""
-        _, self.published = self.schedule.next()
+        ``now_ns`` to its schedule time. When less than half of the drawn interval is left (the
+        sample taken at ``now_ns`` came that late: a stall), the schedule's clock moves on so
+        that the next sample follows a whole interval after ``now_ns``: a stall is never caught
+        up by a burst, and two samples are never closer than half an interval (a sample held
+        back by :class:`DelayLine` is at least that old when it is sent)."""
+        interval, self.published = self.schedule.next()
+        interval_ns = round(interval * 1e9)
         wait = self.t0_ns + round(self.schedule.time * 1e9) - int(now_ns)
-        if wait < 0:
-            self.t0_ns -= wait
+        if 2 * wait < interval_ns:
+            self.t0_ns += interval_ns - wait
+            wait = interval_ns
         return max(1, wait)
 
     def elapsed(self, now_ns: int) -> float:
