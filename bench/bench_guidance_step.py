@@ -12,8 +12,11 @@ jitter of up to 0.3 ms, so every measured interval differs, as on a real clock):
   estimator update over the measured interval, the MPC step);
 - ``callback_core``: the two together, the work per message;
 - ``*_cold``: the same with about 8 MB of other memory touched between messages, so the code's
-  data is out of the caches each time as in the node, which runs every 4 ms between other
-  processes (its warm figures are far below what it costs there).
+  data is out of the caches each time;
+- ``*_idle``: the same with the thread asleep for one period (4 ms) before each message, as the
+  node between two odometry messages. On the shared 2-core VM of docs/results.md this is what
+  the node pays: the thread wakes on a CPU that ran something else meanwhile (other processes,
+  other guests), and the same code costs several times its warm figure.
 
 Run: ``python bench/bench_guidance_step.py [--messages 2000]``; prints one JSON line (p50 and
 mean µs per part). Side by side with other code: run the same file with that checkout's Python
@@ -69,22 +72,28 @@ def _loop():
     return GuidanceLoop(mpc, GuidanceTarget(2.0, params.dt, params.horizon))
 
 
+#: The passes over the messages, by the suffix of their figures: back to back (warm), with
+#: 8 MB of other memory touched before each message (cold), and with the thread asleep for
+#: one 250 Hz period before each (idle, as the node between two odometry messages).
+PASSES = ("", "_cold", "_idle")
+
+
 def run(messages: int) -> dict:
-    """Timings (µs) per message of each part, warm and cold (module doc)."""
+    """Timings (µs) per message of each part, in each of :data:`PASSES` (module doc)."""
     from quad_mpc_ros.core.model import frames
 
     msgs = _messages(messages)
     junk = np.ones(1 << 20)  # 8 MB: touched between messages to evict the caches
-    times: dict[str, list[float]] = {k: [] for k in (
-        "odometry_to_state", "guidance_step", "callback_core",
-        "odometry_to_state_cold", "guidance_step_cold", "callback_core_cold")}
+    times: dict[str, list[float]] = {part + sfx: [] for sfx in PASSES for part in (
+        "odometry_to_state", "guidance_step", "callback_core")}
     clock = time.thread_time  # CPU time of this thread, as the node's CPU figure
-    for cold in (False, True):
+    for sfx in PASSES:
         loop = _loop()
-        sfx = "_cold" if cold else ""
         for p, q, v, w, (stamp,) in msgs:
-            if cold:
+            if sfx == "_cold":
                 junk += 1.0
+            elif sfx == "_idle":
+                time.sleep(PERIOD_NS * 1e-9)
             t0 = clock()
             x = frames.odometry_to_state(p, q, v, w)
             t1 = clock()

@@ -10,18 +10,24 @@ start pose; this process publishes best-effort odometry of a hovering vehicle at
 figure: the node's user + system CPU time over the measured window (``/proc``) divided by its
 wall length, in % of one core; and that CPU time per answered message (ms), the figure that
 depends least on how many messages a loaded machine let the node take (a best-effort reader of
-depth 5 drops what it cannot take in time).
+depth 5 drops what it cannot take in time). ``threads_cpu_percent`` splits the figure by thread
+name: ``main`` runs the executor and the Python callbacks, the others are the middleware's
+(Fast DDS's receive, event and transport threads).
 
 ``--noise SIGMA``: Gaussian noise of SIGMA (m on the position, m/s on the velocity, seeded)
 on each message. The default noiseless hover leaves d̂ at exactly 0, so every step is the
 paper's closed-form step; with noise d̂ moves and every step is the offset-free tracking step
 (docs/maths.md §11), the dearer one a real vehicle's odometry gets.
 
-``--reference``: first the same stream against a bare rclpy echo (``bench_ros.py``'s, on the
-events executor, mpc_node's QoS): it answers each message with a constant-work
-``WrenchStamped`` and nothing else, the floor any Python node pays for these messages on this
-host; the result adds its figures (``reference_echo``) and the CPU per answer over the echo's
-(``cpu_ratio_to_echo``), a figure that depends less on which host the VM runs on.
+``--reference``: first the same stream against two bare rclpy echoes (``bench_ros.py``'s, on
+the events executor, mpc_node's QoS), each answering every message with a constant-work
+``WrenchStamped`` and nothing else: ``echo`` takes and publishes message objects (what a plain
+rclpy node pays for these messages on this host), ``raw_echo`` serialised bytes, mpc_node's own
+message path (it decodes the CDR itself). The result adds their figures (``reference_echo``,
+``reference_raw_echo``), mpc_node's CPU per answer over each (``cpu_ratio_to_echo``,
+``cpu_ratio_to_raw_echo``: figures that depend less on how busy the host is) and
+``project_ms_per_answer``, mpc_node's CPU per answer less the raw echo's: what the node's own
+Python (decoding, the guidance step, the command) costs in the running process.
 
 ``--param NAME:=VALUE`` (repeatable): an extra ``mpc_node`` parameter, e.g. ``command_rate:=10.0``
 or ``latency_compensation:=true``, to price a setting on the same stream.
@@ -41,7 +47,13 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from bench_ros import _cpu_s, _domain, _stop  # noqa: E402  (the bench folder's shared helpers)
+from bench_ros import _cpu_s, _domain, _stop, _thread_cpu_s  # noqa: E402  (the bench folder's shared helpers)
+
+
+#: The bare rclpy echoes of ``--reference`` (``bench_ros.py --pp-echo events T node-qos ...``),
+#: by their result key: message objects in and out (what a plain rclpy node pays), and the
+#: serialised bytes in and out that mpc_node itself takes and publishes.
+REFERENCES = {"echo": [], "raw_echo": ["raw"]}
 
 
 def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
@@ -80,7 +92,7 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
     if got[0] == 0:
         raise RuntimeError("mpc_node never answered")
     sent, got[0] = 0, 0
-    cpu0, t0 = _cpu_s([pid])[0], time.monotonic()
+    threads0, cpu0, t0 = _thread_cpu_s(pid), _cpu_s([pid])[0], time.monotonic()
     period, next_t = 1.0 / rate, t0
     while time.monotonic() - t0 < seconds:
         now = time.monotonic()
@@ -89,7 +101,9 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
             sent += 1
             next_t += period
         rclpy.spin_once(node, timeout_sec=max(0.0, min(period, next_t - time.monotonic())))
-    wall, cpu1 = time.monotonic() - t0, _cpu_s([pid])[0]
+    wall, cpu1, threads1 = time.monotonic() - t0, _cpu_s([pid])[0], _thread_cpu_s(pid)
+    threads = {name: round(100.0 * (t - threads0.get(name, 0.0)) / wall, 2) for name, t in threads1.items()}
+    busiest = sorted((kv for kv in threads.items() if kv[1] > 0.0), key=lambda kv: -kv[1])
     end = time.monotonic() + 2.0
     while time.monotonic() < end and got[0] < sent:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -98,7 +112,8 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
     return {"rate_hz": rate, "noise": noise, "seconds": wall, "sent": sent, "answered": got[0],
             "achieved_rate_hz": sent / wall, "mpc_node_cpu_percent": 100.0 * (cpu1 - cpu0) / wall,
             "answered_fraction": got[0] / max(sent, 1),
-            "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1)}
+            "cpu_ms_per_answer": 1e3 * (cpu1 - cpu0) / max(got[0], 1),
+            "threads_cpu_percent": dict(busiest)}
 
 
 def _measure(argv_node: list[str], env: dict, args: argparse.Namespace, name: str) -> dict:
@@ -136,19 +151,22 @@ def main(argv: list[str] | None = None) -> int:
     for param in args.param:
         argv_node += ["-p", param]
     try:
-        ref = None
-        if args.reference:  # the floor any rclpy node pays for these messages on this host
-            echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
-                    str(args.seconds + 120.0), "node-qos"]
-            ref = _measure(echo, child_env(), args, "echo")
+        refs = {}
+        if args.reference:  # the floor an rclpy node pays for these messages on this host
+            for name, extra in REFERENCES.items():
+                echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
+                        str(args.seconds + 120.0), "node-qos", *extra]
+                refs[name] = _measure(echo, child_env(), args, name)
         # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
         res = _measure(argv_node, child_env(), args, "mpc_node")
     finally:
         claim.release()
-    if ref is not None:
+    for name, ref in refs.items():
         ref["echo_cpu_percent"] = ref.pop("mpc_node_cpu_percent")
-        res["reference_echo"] = ref
-        res["cpu_ratio_to_echo"] = res["cpu_ms_per_answer"] / ref["cpu_ms_per_answer"]
+        res[f"reference_{name}"] = ref
+        res[f"cpu_ratio_to_{name}"] = res["cpu_ms_per_answer"] / ref["cpu_ms_per_answer"]
+    if "raw_echo" in refs:  # what mpc_node's own Python adds per message to its message path
+        res["project_ms_per_answer"] = res["cpu_ms_per_answer"] - refs["raw_echo"]["cpu_ms_per_answer"]
     print(json.dumps(res))
     return 0
 

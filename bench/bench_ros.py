@@ -70,6 +70,23 @@ def _cpu_s(pids: list[int]) -> list[float]:
     return out
 
 
+def _thread_cpu_s(pid: int) -> dict[str, float]:
+    """User + system CPU time (s) used so far by each thread of process ``pid``, summed by
+    thread name, the process's own first thread as ``main`` (Linux /proc; empty if unknown):
+    where a node's CPU goes, its Python callbacks (``main``) or the middleware's threads."""
+    out: dict[str, float] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            head, tail = task.joinpath("stat").read_text().rsplit(")", 1)
+            f = tail.split()
+        except (OSError, ValueError):
+            continue  # a thread that ended meanwhile
+        name = "main" if task.name == str(pid) else head.split("(", 1)[1]
+        out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / tick
+    return out
+
+
 def _probe(n: int, timeout: float, pids: list[int] | None = None) -> dict:
     """Child process: the probe node; waits for odometry n; returns the raw figures.
 
@@ -209,13 +226,16 @@ def _make_spinner(kind: str, node, subs):
     raise ValueError(f"executor must be one of {PINGPONG_EXECUTORS}, got {kind!r}")
 
 
-def _pp_echo(kind: str, timeout: float, node_qos: bool = False) -> None:
+def _pp_echo(kind: str, timeout: float, node_qos: bool = False, raw: bool = False) -> None:
     """Child process: answers every Odometry on ``odom`` with a WrenchStamped (same stamp) on
     ``cmd/wrench`` - the MPC node's messages with no work in between. Ends on ``pp_stop``.
-    ``node_qos``: mpc_node's own odometry and command QoS (best-effort odometry, depth 5)."""
+    ``node_qos``: mpc_node's own odometry and command QoS (best-effort odometry, depth 5).
+    ``raw``: mpc_node's own message path, serialised bytes in and out (a raw subscription; the
+    answer is the CDR of a WrenchStamped with the odometry's stamp bytes), no message objects."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
     from std_msgs.msg import Empty
 
     rclpy.init()
@@ -234,7 +254,12 @@ def _pp_echo(kind: str, timeout: float, node_qos: bool = False) -> None:
         out.wrench.force.z = m.pose.pose.position.z  # depends on the input, as a command does
         pub.publish(out)
 
-    subs = [node.create_subscription(Odometry, "odom", on_odom, odom_qos),
+    cdr = serialize_message(out)  # plain CDR: 4 bytes of encapsulation, then the stamp (8)
+
+    def on_odom_raw(data: bytes) -> None:
+        pub.publish(cdr[:4] + data[4:12] + cdr[12:])  # the odometry's stamp
+
+    subs = [node.create_subscription(Odometry, "odom", on_odom_raw if raw else on_odom, odom_qos, raw=raw),
             node.create_subscription(Empty, "pp_stop", lambda _m: stop.__setitem__(0, True), 10)]
     spin, close = _make_spinner(kind, node, subs)
     end = time.monotonic() + timeout
@@ -573,7 +598,8 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) >= 3 and sys.argv[1] == "--pp-echo":
-        _pp_echo(sys.argv[2], float(sys.argv[3]), node_qos=sys.argv[4:5] == ["node-qos"])
+        _pp_echo(sys.argv[2], float(sys.argv[3]), node_qos="node-qos" in sys.argv[4:],
+                 raw="raw" in sys.argv[4:])
     elif len(sys.argv) >= 3 and sys.argv[1] == "--pp-driver":
         print(json.dumps(_pp_driver(int(sys.argv[2]), sys.argv[3], timeout=60 + int(sys.argv[2]) * 0.05,
                                     pids=[int(a) for a in sys.argv[4:]])))

@@ -1,0 +1,64 @@
+# SPDX-License-Identifier: Apache-2.0
+# Copyright 2026 The quad_mpc_ros Authors
+"""bench/bench_mpc_cpu.py and its /proc helpers: the per-thread CPU split, and one short run
+of the whole bench (mpc_node and both reference echoes answering a real stream)."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+sys.path.insert(0, str(BENCH))
+from bench_ros import _cpu_s, _thread_cpu_s  # noqa: E402  (a script folder's helpers)
+
+
+def _burn(seconds: float) -> None:
+    """Use ``seconds`` of the calling thread's CPU time."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
+def test_thread_cpu_splits_the_process_cpu_by_thread_name():
+    """The threads' figures add up to the process's, the first thread is ``main``, and a busy
+    second thread gets its own CPU time (under its OS name, Python's here), not main's."""
+    import threading
+
+    pid = os.getpid()
+    before, total0 = _thread_cpu_s(pid), _cpu_s([pid])[0]
+    worker = threading.Thread(target=_burn, args=(0.3,))
+    worker.start()
+    _burn(0.2)
+    split = _thread_cpu_s(pid)  # the burner still runs: it is listed (an ended thread is not)
+    worker.join()
+    others = {name: t - before.get(name, 0.0) for name, t in split.items() if name != "main"}
+    assert split["main"] - before["main"] == pytest.approx(0.2, abs=0.06)  # 10 ms clock ticks
+    assert max(others.values()) == pytest.approx(0.2, abs=0.1)  # the burner, so far
+    assert sum(before.values()) == pytest.approx(total0, abs=0.05)
+    assert _thread_cpu_s(2**22 + 12345) == {}  # no such process: nothing, no error
+
+
+@pytest.mark.ros
+def test_bench_mpc_cpu_prints_the_node_and_both_echoes():
+    """A 2 s run at 100 Hz with --reference: every process answered the stream, the figures are
+    consistent (CPU per answer x answers = CPU % x seconds), the split has the main thread."""
+    out = subprocess.run([sys.executable, str(BENCH / "bench_mpc_cpu.py"), "--rate", "100",
+                          "--seconds", "2", "--noise", "0.002", "--reference"],
+                         capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    for r in (res, res["reference_echo"], res["reference_raw_echo"]):
+        assert r["sent"] > 150 and r["answered_fraction"] > 0.9
+        cpu = r.get("mpc_node_cpu_percent", r.get("echo_cpu_percent"))
+        assert r["cpu_ms_per_answer"] * r["answered"] == pytest.approx(cpu * 10.0 * r["seconds"], rel=1e-6)
+        assert "main" in r["threads_cpu_percent"]
+    assert res["cpu_ratio_to_raw_echo"] == pytest.approx(
+        res["cpu_ms_per_answer"] / res["reference_raw_echo"]["cpu_ms_per_answer"])
+    assert res["project_ms_per_answer"] == pytest.approx(
+        res["cpu_ms_per_answer"] - res["reference_raw_echo"]["cpu_ms_per_answer"])
