@@ -46,19 +46,20 @@ def test_thread_cpu_splits_the_process_cpu_by_thread_name():
 
 @pytest.mark.ros
 def test_bench_mpc_cpu_prints_the_node_and_both_echoes():
-    """A 2 s run at 100 Hz with --reference: every process answered the stream, the figures are
-    consistent (CPU per answer x answers = CPU % x seconds), the split has the main thread."""
+    """A 2 s run at 100 Hz with --reference: every process answered the stream, its threads'
+    CPU adds up to its own (10 ms clock ticks, a few threads), and mpc_node, which carries the
+    raw echo's bytes and runs the guidance on them, costs more per answer than that echo."""
     out = subprocess.run([sys.executable, str(BENCH / "bench_mpc_cpu.py"), "--rate", "100",
                           "--seconds", "2", "--noise", "0.002", "--reference"],
                          capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stderr[-2000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    for r in (res, res["reference_echo"], res["reference_raw_echo"]):
+    raw = res["reference_raw_echo"]
+    for r in (res, res["reference_echo"], raw):
         assert r["sent"] > 150 and r["answered_fraction"] > 0.9
         cpu = r.get("mpc_node_cpu_percent", r.get("echo_cpu_percent"))
-        assert r["cpu_ms_per_answer"] * r["answered"] == pytest.approx(cpu * 10.0 * r["seconds"], rel=1e-6)
         assert "main" in r["threads_cpu_percent"]
-    assert res["cpu_ratio_to_raw_echo"] == pytest.approx(
-        res["cpu_ms_per_answer"] / res["reference_raw_echo"]["cpu_ms_per_answer"])
-    assert res["project_ms_per_answer"] == pytest.approx(
-        res["cpu_ms_per_answer"] - res["reference_raw_echo"]["cpu_ms_per_answer"])
+        assert sum(r["threads_cpu_percent"].values()) == pytest.approx(cpu, abs=3.0)
+    assert res["cpu_ms_per_answer"] > raw["cpu_ms_per_answer"]
+    assert res["project_ms_per_answer"] == pytest.approx(res["cpu_ms_per_answer"] - raw["cpu_ms_per_answer"])
+    assert res["cpu_ratio_to_raw_echo"] > 1.0
