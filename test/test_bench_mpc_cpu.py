@@ -4,6 +4,7 @@
 of the whole bench (mpc_node and both reference echoes answering a real stream)."""
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -14,8 +15,19 @@ from pathlib import Path
 import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
-sys.path.insert(0, str(BENCH))
-from bench_ros import _cpu_s, _thread_cpu_s  # noqa: E402  (a script folder's helpers)
+
+
+def _load(name: str):
+    """bench/<name>.py as a module (a script of the bench folder, not a package)."""
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+bench_ros = _load("bench_ros")
+_cpu_s, _thread_cpu_s = bench_ros._cpu_s, bench_ros._thread_cpu_s
 
 
 def _burn(seconds: float) -> None:
