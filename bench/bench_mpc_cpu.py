@@ -32,8 +32,12 @@ Python (decoding, the guidance step, the command) costs in the running process.
 ``--param NAME:=VALUE`` (repeatable): an extra ``mpc_node`` parameter, e.g. ``command_rate:=10.0``
 or ``latency_compensation:=true``, to price a setting on the same stream.
 
+``--runs K``: K measurements one after the other (the figure moves with the host's load from
+minute to minute), printed as ``{"runs": [...], "summary": ...}``: min, median and max of the
+main figures and how many runs stayed within the odometry-rate goal, 25 % of a core.
+
 Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20] [--noise 0.002] [--param ...]
-[--reference]``; prints one JSON line.
+[--reference] [--runs K]``; prints one JSON line.
 """
 from __future__ import annotations
 
@@ -138,37 +142,79 @@ def main(argv: list[str] | None = None) -> int:
                     help="an extra mpc_node parameter (repeatable), e.g. command_rate:=10.0")
     ap.add_argument("--reference", action="store_true",
                     help="first the same stream against a bare rclpy echo (bench_ros.py's)")
+    ap.add_argument("--runs", type=int, default=1,
+                    help="repeat the measurement (each with --reference's echoes first) and add a summary")
     args = ap.parse_args(argv)
+    if args.runs < 1:
+        ap.error("--runs must be >= 1")
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
-    from quad_mpc_ros.suite import child_env
 
     claim = _domain()
     os.environ["ROS_DOMAIN_ID"] = str(claim.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     ensure_ament_prefix_path(environ=os.environ)
+    try:
+        runs = []
+        for k in range(args.runs):
+            runs.append(_run(args))
+            if args.runs > 1:
+                print(f"run {k + 1}/{args.runs}: mpc_node {runs[-1]['mpc_node_cpu_percent']:.1f} % of a core",
+                      file=sys.stderr, flush=True)
+    finally:
+        claim.release()
+    print(json.dumps(runs[0] if args.runs == 1 else {"runs": runs, "summary": summary(runs)}))
+    return 0
+
+
+def _run(args: argparse.Namespace) -> dict:
+    """One measurement: the reference echoes (``--reference``), then mpc_node; its figures."""
+    from quad_mpc_ros.suite import child_env
+
     argv_node = [sys.executable, "-m", "quad_mpc_ros.nodes.mpc_node", "--ros-args",
                  "-p", "offset_free:=true", "-p", "publish_path:=false", "-p", "publish_markers:=false"]
     for param in args.param:
         argv_node += ["-p", param]
-    try:
-        refs = {}
-        if args.reference:  # the floor an rclpy node pays for these messages on this host
-            for name, extra in REFERENCES.items():
-                echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
-                        str(args.seconds + 120.0), "node-qos", *extra]
-                refs[name] = _measure(echo, child_env(), args, name)
-        # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
-        res = _measure(argv_node, child_env(), args, "mpc_node")
-    finally:
-        claim.release()
+    refs = {}
+    if args.reference:  # the floor an rclpy node pays for these messages on this host
+        for name, extra in REFERENCES.items():
+            echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
+                    str(args.seconds + 120.0), "node-qos", *extra]
+            refs[name] = _measure(echo, child_env(), args, name)
+    # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
+    res = _measure(argv_node, child_env(), args, "mpc_node")
     for name, ref in refs.items():
         ref["echo_cpu_percent"] = ref.pop("mpc_node_cpu_percent")
         res[f"reference_{name}"] = ref
         res[f"cpu_ratio_to_{name}"] = res["cpu_ms_per_answer"] / ref["cpu_ms_per_answer"]
     if "raw_echo" in refs:  # what mpc_node's own Python adds per message to its message path
         res["project_ms_per_answer"] = res["cpu_ms_per_answer"] - refs["raw_echo"]["cpu_ms_per_answer"]
-    print(json.dumps(res))
-    return 0
+    return res
+
+
+#: The odometry-rate goal: mpc_node within a quarter of one core at 250 Hz (% of one core).
+GOAL_PERCENT = 25.0
+#: The figures :func:`summary` gives min, median and max of (the ones a run has).
+SUMMARY_KEYS = ("mpc_node_cpu_percent", "cpu_ms_per_answer", "answered_fraction",
+                "project_ms_per_answer", "cpu_ratio_to_raw_echo", "cpu_ratio_to_echo")
+
+
+def summary(runs: list[dict]) -> dict:
+    """Min, median and max over ``runs`` of each of :data:`SUMMARY_KEYS` they have, the echoes'
+    CPU (``<echo>_cpu_percent``), and ``runs_within_goal``: how many runs kept mpc_node at or
+    under :data:`GOAL_PERCENT` of a core."""
+    import numpy as np
+
+    def spread(values: list[float]) -> dict:
+        return {"min": min(values), "median": float(np.median(values)), "max": max(values)}
+
+    out = {key: spread([r[key] for r in runs]) for key in SUMMARY_KEYS if key in runs[0]}
+    for name in REFERENCES:
+        if f"reference_{name}" in runs[0]:
+            out[f"{name}_cpu_percent"] = spread([r[f"reference_{name}"]["echo_cpu_percent"] for r in runs])
+    out["goal_percent"] = GOAL_PERCENT
+    out["runs_within_goal"] = sum(r["mpc_node_cpu_percent"] <= GOAL_PERCENT for r in runs)
+    out["runs"] = len(runs)
+    return out
 
 
 if __name__ == "__main__":

@@ -27,6 +27,8 @@ def _load(name: str):
 
 
 bench_ros = _load("bench_ros")
+sys.modules.setdefault("bench_ros", bench_ros)  # what bench_mpc_cpu imports
+bench_mpc_cpu = _load("bench_mpc_cpu")
 _cpu_s, _thread_cpu_s = bench_ros._cpu_s, bench_ros._thread_cpu_s
 
 
@@ -54,6 +56,20 @@ def test_thread_cpu_splits_the_process_cpu_by_thread_name():
     assert max(others.values()) == pytest.approx(0.2, abs=0.1)  # the burner, so far
     assert sum(before.values()) == pytest.approx(total0, abs=0.05)
     assert _thread_cpu_s(2**22 + 12345) == {}  # no such process: nothing, no error
+
+
+def test_summary_spreads_the_runs_and_counts_those_within_the_goal():
+    def run(cpu: float, raw: float) -> dict:
+        return {"mpc_node_cpu_percent": cpu, "cpu_ms_per_answer": cpu / 25.0, "answered_fraction": 1.0,
+                "project_ms_per_answer": (cpu - raw) / 25.0, "cpu_ratio_to_raw_echo": cpu / raw,
+                "reference_raw_echo": {"echo_cpu_percent": raw}}
+
+    s = bench_mpc_cpu.summary([run(23.0, 10.0), run(26.0, 11.0), run(18.0, 9.0)])
+    assert s["mpc_node_cpu_percent"] == {"min": 18.0, "median": 23.0, "max": 26.0}
+    assert s["raw_echo_cpu_percent"] == {"min": 9.0, "median": 10.0, "max": 11.0}
+    assert s["project_ms_per_answer"]["max"] == pytest.approx(0.6)
+    assert "echo_cpu_percent" not in s and "cpu_ratio_to_echo" not in s  # not measured: not summed up
+    assert (s["runs"], s["runs_within_goal"], s["goal_percent"]) == (3, 2, 25.0)
 
 
 @pytest.mark.ros
