@@ -72,8 +72,13 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
     rclpy.init()
     node = rclpy.create_node("cpu_probe")
     pub = node.create_publisher(Odometry, "odom", qos_profile_sensor_data)
-    got = [0]
-    node.create_subscription(WrenchStamped, "cmd/wrench", lambda m: got.__setitem__(0, got[0] + 1), 10)
+    got, first_ns = [0], [0]  # answers to the odometry stamped first_ns (ns) or later
+
+    def on_command(m: WrenchStamped) -> None:
+        if m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec >= first_ns[0]:
+            got[0] += 1
+
+    node.create_subscription(WrenchStamped, "cmd/wrench", on_command, 10)
     msg = Odometry()
     msg.header.frame_id, msg.child_frame_id = "world", "base_link"
     msg.pose.pose.position.z, msg.pose.pose.orientation.w = 1.0, 1.0
@@ -96,6 +101,7 @@ def _drive(rate: float, seconds: float, pid: int, noise: float = 0.0) -> dict:
     if got[0] == 0:
         raise RuntimeError("mpc_node never answered")
     sent, got[0] = 0, 0
+    first_ns[0] = node.get_clock().now().nanoseconds  # answers to discovery's messages not counted
     threads0, cpu0, t0 = _thread_cpu_s(pid), _cpu_s([pid])[0], time.monotonic()
     period, next_t = 1.0 / rate, t0
     while time.monotonic() - t0 < seconds:
