@@ -275,11 +275,11 @@ def test_realtime_odom_latency_arrives_late_and_compensation_flies_the_step(ros)
     odom.wait(ros, settled, 40, "the step flown", outputs(plant, mpc))
     a = np.array(ages[1:])
     print(f"odometry age p50 {np.median(a) * 1e3:.1f} ms, min {a.min() * 1e3:.1f}, max {a.max() * 1e3:.1f}")
-    # Each sample leaves at the tick after the one that took it, so its age is the interval
-    # between two timer ticks: one period, less when a late tick is followed by one on time,
-    # never under half a period (SampleClock.arm moves on after a stall; before it did, a CI
-    # stall gave ages of 2 ms). On time, without odom_latency, the age is about a millisecond.
-    assert a.min() > 0.045 and 0.095 < np.median(a) < 0.13  # a period late, each of them
+    # Each sample leaves with the first sample taken at least half a period after it (DelayLine):
+    # one period at a steady rate, never less than half of one, also after a stall whose
+    # catch-up tick follows the late one by 1 ns (when the line counted samples, that sent one
+    # 2 ms old in CI). On time, without odom_latency, the age is about a millisecond.
+    assert a.min() > 0.049 and 0.095 < np.median(a) < 0.13  # a period late, each of them
     tilt = max(math.degrees(math.hypot(*state(m)[3:5])) for m in odom.messages)
     assert tilt < 15.0, tilt  # on time the step tilts 4.5°; uncompensated it flips
     assert plant.running() and mpc.running()

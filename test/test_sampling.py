@@ -111,26 +111,10 @@ def test_sample_clock_follows_the_schedule_and_moves_on_after_a_stall():
     wait = clock.arm(now)
     late = now + wait + 300_000_000  # woke 0.3 s late: one long interval, measured
     assert clock.take(late) == pytest.approx((late - now) * 1e-9)
-    t0, before = clock.t0_ns, clock.schedule.time
-    wait = clock.arm(late)  # the next sample was due during the stall: a whole interval on,
-    assert wait == pytest.approx((clock.schedule.time - before) * 1e9, abs=1)  # not at once
-    assert clock.t0_ns > t0 + 290_000_000  # the schedule's clock moved on
+    assert clock.arm(late) == 1  # the next sample was due during the stall: at once
+    nxt = clock.arm(late + 1)  # and then one period or so later, not a burst of the missed ones
+    assert 0.5 * spec.period * 1e9 <= nxt <= 1.5 * spec.period * 1e9
     assert clock.take(late) == 0.0 and clock.last_ns == late  # no time: no sample taken
-
-
-@pytest.mark.parametrize("late_ms", [1, 30, 49, 51, 75, 300])
-def test_sample_clock_never_takes_two_samples_closer_than_half_an_interval(late_ms):
-    """At 10 Hz, a wake-up ``late_ms`` late: up to half the next interval late the next sample
-    keeps its schedule time (the stream's rate holds), later it follows a whole interval on;
-    so consecutive samples are never closer than half an interval (the 1 ns wait of a caught-up
-    stall made a held-back sample 2 ms old)."""
-    clock = SampleClock(SamplingSpec(10.0), 0)
-    now = clock.arm(0)  # sample 1, on time at 100 ms
-    woke = now + clock.arm(now) + late_ms * 1_000_000  # sample 2, late
-    wait = clock.arm(woke)  # sample 3
-    on_schedule = 300_000_000 - woke
-    assert wait == (on_schedule if 2 * on_schedule >= 100_000_000 else 100_000_000)
-    assert wait >= 50_000_000
 
 
 def test_take_at_a_command_arrival_splits_the_interval_the_plant_flies():
@@ -150,18 +134,38 @@ def test_latency_is_held_in_whole_samples(rate, latency, samples):
     assert SamplingSpec(rate, latency=latency).delay_samples == samples
 
 
-def test_delay_line_sends_each_sample_that_many_samples_later_and_counts_the_lost_ones():
-    """Sample i leaves with the push of sample i + k; a lost sample (None) holds its place and
-    never leaves as a message; clear() forgets what is held (a new episode)."""
-    line: DelayLine[int] = DelayLine(3)
+def test_delay_line_sends_each_sample_that_many_periods_later_and_holds_nothing_for_lost_ones():
+    """At a steady 10 Hz, sample i leaves with the push of sample i + 3; a lost sample (None)
+    holds nothing and never leaves; clear() forgets what is held (a new episode)."""
+    line: DelayLine[int] = DelayLine(3, 0.1)
     lost = {4, 5, 9}
-    sent = [(i, line.push(None if i in lost else i)) for i in range(12)]
-    assert [out for _, out in sent[:3]] == [None, None, None]  # nothing due yet
-    assert {i: out for i, out in sent[3:]} == {i: (None if i - 3 in lost else i - 3) for i in range(3, 12)}
-    assert len(line) == 3
+    sent = [line.push(None if i in lost else i, i * 100_000_000) for i in range(12)]
+    assert sent[:3] == [[], [], []]  # nothing due yet
+    assert sent[3:] == [[] if i - 3 in lost else [i - 3] for i in range(3, 12)]
+    assert len(line) == 2  # 9 was lost: 10 and 11 are held
     line.clear()
-    assert len(line) == 0 and line.push(20) is None
-    now = DelayLine(0)
-    assert now.push(7) == 7 and now.push(None) is None and len(now) == 0
+    assert len(line) == 0 and line.push(20, 2_000_000_000) == []
+    now: DelayLine[int] = DelayLine.of(None)
+    assert now.push(7, 0) == [7] and now.push(None, 1) == [] and len(now) == 0
+    assert DelayLine.of(SamplingSpec(50.0, latency=0.1)).samples == 5
     with pytest.raises(ValidationError):
-        DelayLine(-1)
+        DelayLine(-1, 0.1)
+    with pytest.raises(ValidationError):
+        DelayLine(1, 0.0)
+
+
+def test_delay_line_sends_nothing_younger_than_the_latency_less_half_a_period():
+    """At 10 Hz with one period of latency, the wake-ups of a stall (a tick 0.3 s late, the
+    next 1 ns after it: SampleClock's catch-up) release a held sample only once it is 50 ms
+    old (counting pushes sent it 1 ns old: 2 ms seen in CI), and a tick a little early still
+    releases it."""
+    line: DelayLine[int] = DelayLine(1, 0.1)
+    ticks = [0, 100, 200, 500, 500.000001, 600, 695, 800, 900]  # ms
+    ages = []
+    for k, t in enumerate(ticks):
+        for i in line.push(k, round(t * 1e6)):
+            ages.append(round(t - ticks[i], 6))
+    # sample 3 (the late tick) is not sent by the catch-up tick 1 ns after it but with sample 5,
+    # together with sample 4 (the catch-up's own); a tick 5 ms early still sends sample 5
+    assert ages == [100, 100, 300, 100, 99.999999, 95, 105, 100]
+    assert min(ages) > 50

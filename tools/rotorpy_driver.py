@@ -198,8 +198,7 @@ class RotorPyDriver(Node):
         steady = RclClock(clock_type=ClockType.STEADY_TIME)
         self._samples: SampleClock | None = None
         # published samples held back by odom_latency: (RotorPy's odometry, stamp)
-        self._late: DelayLine[tuple[tuple[np.ndarray, ...], Time]] = DelayLine(
-            0 if self.cfg.sampling is None else self.cfg.sampling.delay_samples)
+        self._late: DelayLine[tuple[tuple[np.ndarray, ...], Time]] = DelayLine.of(self.cfg.sampling)
         if lockstep:
             self.create_timer(min(0.05, self.cfg.lockstep.command_timeout / 2.0), self._tick, clock=steady)
         elif self.cfg.sampling is None:
@@ -358,10 +357,10 @@ class RotorPyDriver(Node):
 
     def _send_sample(self, now: Any, published: bool = True) -> None:
         """The sample taken at ``now`` (an rclpy Time; ``published`` False: lost), held back by
-        ``odom_latency`` (at once without one; plant_node's rule): sends the one due."""
+        ``odom_latency`` (at once without one; plant_node's rule): sends those due."""
         taken = (tuple(a.copy() for a in self.plant.odometry()), now.to_msg()) if published else None
-        if (due := self._late.push(taken)) is not None:
-            self._publish(due[1], due[0])
+        for odometry, stamp in self._late.push(taken, now.nanoseconds):
+            self._publish(stamp, odometry)
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.cfg.mode != "lockstep" or self.lockstep.request_reset(time.monotonic(), self._graph()):

@@ -147,8 +147,7 @@ class PlantNode(ProcessHooks, LifecycleNode):
         self._cmd_sub = e.subscription(WrenchStamped, names.WRENCH, self._on_wrench, COMMAND_QOS)
         self._samples: SampleClock | None = None  # the odometry schedule's, from activation
         # published samples held back by odom_latency: (state floats, stamp)
-        self._late: DelayLine[tuple[list[float], Any]] = DelayLine(
-            0 if self.cfg.sampling is None else self.cfg.sampling.delay_samples)
+        self._late: DelayLine[tuple[list[float], Any]] = DelayLine.of(self.cfg.sampling)
         if self.mode == "lockstep":
             e.timer(min(0.05, self.command_timeout / 2.0), self._stepper.tick)
         elif self.cfg.sampling is None:
@@ -237,10 +236,10 @@ class PlantNode(ProcessHooks, LifecycleNode):
 
     def _send_sample(self, now: Any, published: bool = True) -> None:
         """The schedule's sample taken at ``now`` (an rclpy Time; ``published`` False: lost),
-        held back by ``odom_latency`` (DelayLine; at once without one): sends the one due."""
-        due = self._late.push((self._observed_state(), now.to_msg()) if published else None)
-        if due is not None:
-            self._publish(due[1], due[0])
+        held back by ``odom_latency`` (DelayLine; at once without one): sends those due."""
+        taken = (self._observed_state(), now.to_msg()) if published else None
+        for state, stamp in self._late.push(taken, now.nanoseconds):
+            self._publish(stamp, state)
 
     @property
     def state(self) -> np.ndarray:

@@ -16,10 +16,11 @@ one numpy Generator seeded by ``seed``, in blocks of ``block`` samples: ``block`
 then ``block`` loss draws (sample i uses jitter draw i - 1 and loss draw i).
 
 ``latency`` (s) holds each published sample back by :attr:`SamplingSpec.delay_samples` =
-round(latency · rate) samples (:class:`DelayLine`): it keeps the stamp of its sample time and
-is sent with the sample taken that many periods later, so a receiver reads it that much late
-(the latency rounded to whole periods; under jitter, the sum of those intervals): a vehicle's
-transport and estimator delay, known, for testing latency compensation.
+round(latency · rate) periods (:class:`DelayLine`): it keeps the stamp of its sample time and
+is sent with the first sample taken at least (delay_samples - 1/2) periods after it (at a
+steady rate, the one taken that many periods later), so a receiver reads it that much late
+(the latency rounded to whole periods): a vehicle's transport and estimator delay, known, for
+testing latency compensation.
 """
 from __future__ import annotations
 
@@ -149,17 +150,12 @@ class SampleClock:
 
     def arm(self, now_ns: int) -> int:
         """Draw the next sample (:attr:`published` says if it is published); ns (>= 1) from
-        ``now_ns`` to its schedule time. When less than half of the drawn interval is left (the
-        sample taken at ``now_ns`` came that late: a stall), the schedule's clock moves on so
-        that the next sample follows a whole interval after ``now_ns``: a stall is never caught
-        up by a burst, and two samples are never closer than half an interval (a sample held
-        back by :class:`DelayLine` is at least that old when it is sent)."""
-        interval, self.published = self.schedule.next()
-        interval_ns = round(interval * 1e9)
+        ``now_ns`` to its schedule time. A sample already due is taken at once and the
+        schedule's clock moves on to now: a stall is never caught up by a burst."""
+        _, self.published = self.schedule.next()
         wait = self.t0_ns + round(self.schedule.time * 1e9) - int(now_ns)
-        if 2 * wait < interval_ns:
-            self.t0_ns += interval_ns - wait
-            wait = interval_ns
+        if wait < 0:
+            self.t0_ns -= wait
         return max(1, wait)
 
     def elapsed(self, now_ns: int) -> float:
@@ -177,21 +173,35 @@ class SampleClock:
 
 
 class DelayLine(Generic[T]):
-    """Samples held back by a whole number of sample periods: each :meth:`push` (one per sample
-    taken, published or lost) returns what was pushed ``samples`` pushes earlier, so at a steady
-    rate every published sample is sent ``samples`` periods after it was taken (its stamp), the
-    wake-up jitter of the timer not mattering. ``samples`` 0: at once. Raises ValidationError
-    for a negative count."""
+    """Samples held back by ``samples`` sample periods of ``period`` s, by their stamps: a
+    sample pushed at t leaves with the first push at or after t + (samples - 1/2) · period.
+    At a steady rate that is the push of the sample taken ``samples`` periods later (the
+    latency rounded to whole periods, the timer's wake-up jitter not mattering); after a
+    stall, whose late wake-ups may come in a burst, nothing leaves younger than that. Lost
+    samples hold nothing. ``samples`` 0: at once. Raises ValidationError for a negative count
+    or a period that is not finite and positive."""
 
-    def __init__(self, samples: int) -> None:
+    def __init__(self, samples: int, period: float) -> None:
         self.samples = integer(samples, "samples", 0)
-        self._queue: deque[T | None] = deque()
+        period = finite_float(period, "period", strictly_positive=True)
+        self._hold_ns = round((self.samples - 0.5) * period * 1e9) if self.samples else 0
+        self._queue: deque[tuple[int, T]] = deque()
 
-    def push(self, sample: T | None) -> T | None:
-        """Take ``sample`` (None: a lost one, held for the count only); the sample now due, or
-        None (none yet, or a lost one)."""
-        self._queue.append(sample)
-        return self._queue.popleft() if len(self._queue) > self.samples else None
+    @classmethod
+    def of(cls, spec: SamplingSpec | None) -> DelayLine[T]:
+        """The line of ``spec``'s latency (:attr:`SamplingSpec.delay_samples` periods); no
+        schedule (None): at once."""
+        return cls(0, 1.0) if spec is None else cls(spec.delay_samples, spec.period)
+
+    def push(self, sample: T | None, stamp_ns: int) -> list[T]:
+        """Take ``sample`` stamped ``stamp_ns`` (ns, the sample's time and now; None: a lost
+        one, nothing held); the samples now due, oldest first (none yet: empty)."""
+        if sample is not None:
+            self._queue.append((int(stamp_ns), sample))
+        due = []
+        while self._queue and stamp_ns - self._queue[0][0] >= self._hold_ns:
+            due.append(self._queue.popleft()[1])
+        return due
 
     def clear(self) -> None:
         """Drop what is held (a new episode: the old one's samples are never sent)."""
