@@ -147,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
                     help="an extra mpc_node parameter (repeatable), e.g. command_rate:=10.0")
     ap.add_argument("--reference", action="store_true",
-                    help="first the same stream against a bare rclpy echo (bench_ros.py's)")
+                    help="first the same stream against bare rclpy echoes of objects and of bytes "
+                         "(bench_ros.py's)")
     ap.add_argument("--runs", type=int, default=1,
                     help="repeat the measurement (each with --reference's echoes first) and add a summary")
     args = ap.parse_args(argv)

@@ -58,13 +58,20 @@ def _stats_ms(values_s) -> dict:
             "p99": float(np.percentile(a, 99)), "mean": float(a.mean()), "max": float(a.max())}
 
 
+def _stat_cpu_s(stat: Path) -> tuple[str, float]:
+    """(name, user + system CPU time (s)) of a /proc ``stat`` file, a process's or a thread's.
+    Raises OSError (gone), IndexError or ValueError (unreadable)."""
+    head, tail = stat.read_text().rsplit(")", 1)
+    f = tail.split()
+    return head.split("(", 1)[1], (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _cpu_s(pids: list[int]) -> list[float]:
     """User + system CPU time (s) used so far by each process (Linux /proc; NaN if unknown)."""
     out = []
     for pid in pids:
         try:
-            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-            out.append((int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK"))
+            out.append(_stat_cpu_s(Path(f"/proc/{pid}/stat"))[1])
         except (OSError, IndexError, ValueError):
             out.append(float("nan"))
     return out
@@ -75,15 +82,13 @@ def _thread_cpu_s(pid: int) -> dict[str, float]:
     thread name, the process's own first thread as ``main`` (Linux /proc; empty if unknown):
     where a node's CPU goes, its Python callbacks (``main``) or the middleware's threads."""
     out: dict[str, float] = {}
-    tick = os.sysconf("SC_CLK_TCK")
     for task in Path(f"/proc/{pid}/task").glob("*"):
         try:
-            head, tail = task.joinpath("stat").read_text().rsplit(")", 1)
-            f = tail.split()
-        except (OSError, ValueError):
+            name, cpu = _stat_cpu_s(task / "stat")
+        except (OSError, IndexError, ValueError):
             continue  # a thread that ended meanwhile
-        name = "main" if task.name == str(pid) else head.split("(", 1)[1]
-        out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / tick
+        name = "main" if task.name == str(pid) else name
+        out[name] = out.get(name, 0.0) + cpu
     return out
 
 
