@@ -204,3 +204,21 @@ def test_state_input_tells_huge_finite_values_from_non_finite_ones():
     for bad in (math.nan, math.inf, -math.inf):
         with pytest.raises(ValidationError, match="non-finite"):
             cv.state_input([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, bad, 0.0], [0.0] * 3)
+
+
+def test_state_input_names_the_part_of_the_wrong_length():
+    parts = {"position": [0.0] * 3, "quaternion": [0.0, 0.0, 0.0, 1.0], "v_body": [0.0] * 3,
+             "omega_body": [0.0] * 3}
+    for name in parts:  # one part a float short, one a float long (13 numbers in all)
+        bad = {**parts, name: parts[name][:-1]}
+        with pytest.raises(ValidationError, match=name):
+            cv.state_input(*bad.values())
+    with pytest.raises(ValidationError, match="position"):
+        cv.state_input([0.0] * 4, [0.0, 0.0, 0.0, 1.0], [0.0] * 2, [0.0] * 3)
+
+
+def test_odometry_fields_make_stamp_is_the_stamp():
+    f = cv.OdometryFields(12, 345, "odom", "base_link", (0.0,) * 3, (0.0, 0.0, 0.0, 1.0),
+                          (0.0,) * 3, (0.0,) * 3)
+    made = f.make_stamp()
+    assert (made.sec, made.nanosec) == (12, 345) and made == f.stamp and made is not f.make_stamp()

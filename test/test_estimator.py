@@ -112,6 +112,29 @@ def test_tilt_of_the_steady_state_is_clipped(params):
     assert np.abs(xs[3:5]).max() == pytest.approx(0.9 * params.limits.angle_max)
 
 
+@pytest.mark.parametrize("yaw", [0.0, 0.9])
+def test_steady_on_floats_is_the_feed_forward_solve(params, rng, yaw):
+    ff = FeedForward(params, yaw)
+    for d in [np.zeros(3), *rng.normal(0.0, 2.0, (20, 3)), np.array([50.0, -50.0, 3.0])]:
+        phi, theta, du1 = ff.solve(None, None, d).tolist()  # the array path (clip included)
+        assert ff.steady(d) == pytest.approx((phi, theta, du1), rel=1e-12, abs=1e-15)
+        assert ff.steady(d.tolist()) == ff.steady(d)
+
+
+def test_tracking_toward_a_fixed_target_builds_its_horizon_arrays_on_demand(params):
+    mpc = MPC(params, options=OFFSET_FREE)
+    setup, d = mpc.formulation.setup, np.array([0.3, -0.2, 0.5])
+    target = np.array([1.0, 2.0, 3.0, 0.0])
+    x = hover_state((0.5, 2.5, 2.0))
+    tr = mpc._tracker.tracking(x, target, None, d, setup)
+    xs, us = steady_state_target(target, d, FeedForward(params))
+    np.testing.assert_array_equal(tr.r_states, np.tile(xs, (setup.horizon + 1, 1)))
+    np.testing.assert_array_equal(tr.r_inputs, np.tile(us, (setup.horizon, 1)))
+    np.testing.assert_array_equal(tr.input0, us)
+    assert tr.c is None and tr.steady == (us[0], xs[3], xs[4])
+    np.testing.assert_allclose(tr.e0, x - xs, atol=1e-15)
+
+
 def test_non_finite_measurement_skips_update_and_bounds_hold(params):
     est = DisturbanceEstimator(params)
     x = hover_state((0.0, 0.0, 0.0))

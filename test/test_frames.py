@@ -131,6 +131,9 @@ def test_odometry_to_state_matches_scipy_and_the_matrix_path(rng):
         np.testing.assert_allclose(x[6:9], frames.body_to_world_velocity(x[3:6], v_b), atol=1e-14)
         np.testing.assert_allclose(x[9:12], frames.body_rates_to_euler_rates(x[3:6], w_b),
                                    rtol=0, atol=0)  # the same float expressions
+        floats = frames.state_from_odometry_floats(*pos.tolist(), *quat.tolist(), *v_b.tolist(),
+                                                   *w_b.tolist())
+        np.testing.assert_array_equal(floats, x)  # the nodes' per-message entry: the same floats
 
 
 def test_odometry_to_state_raises_at_gimbal_lock_and_for_bad_shapes():

@@ -38,11 +38,11 @@ def test_only_enabled_and_subscribed_messages_are_built():
     stamp = conversions.ns_to_stamp(0)
     pubs = {k: _Pub(1) for k in KEYS}
     mpc_messages.publish_optional(pubs, dict.fromkeys(KEYS, True), result, result.solution, path,
-                                  "world", stamp, 0)
+                                  "world", lambda: stamp, 0)
     types = {k: type(p.sent[0]) for k, p in pubs.items()}
     assert types == {"disturbance": Vector3Stamped, "perturbation": Float64MultiArray, "path": Path,
                      "markers": MarkerArray}
     quiet = {k: _Pub(0 if k == "path" else 1) for k in KEYS}  # nobody listens to the path
     enabled = {**dict.fromkeys(KEYS, True), "markers": False}
-    mpc_messages.publish_optional(quiet, enabled, result, result.solution, path, "world", stamp, 0)
+    mpc_messages.publish_optional(quiet, enabled, result, result.solution, path, "world", lambda: stamp, 0)
     assert [k for k, p in quiet.items() if p.sent] == ["disturbance", "perturbation"]

@@ -139,13 +139,16 @@ def state_input(pos: Sequence[float], quat: Sequence[float], v_b: Sequence[float
     """Odometry fields (position m, quaternion xyzw, body velocity m/s, body rate rad/s) -> (x
     (12,), v_b, w_b), checked as :func:`odometry_input` says (ValidationError if unusable)."""
     values = (*pos, *quat, *v_b, *w_b)
+    if len(values) != 13 or len(pos) != 3 or len(quat) != 4 or len(v_b) != 3:  # it names the part
+        return frames.odometry_to_state(pos, quat, v_b, w_b), v_b, w_b
     # a finite sum means finite values (a NaN or inf makes it NaN or inf); it may also overflow
     if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
         raise ValidationError("odometry has non-finite values")
-    norm = math.sqrt(sum(q * q for q in quat))
+    qx, qy, qz, qw = quat
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     if abs(norm - 1.0) > quaternion_tolerance:
         raise ValidationError(f"odometry quaternion norm {norm:.3g} is not 1")
-    return frames.odometry_to_state(pos, quat, v_b, w_b), v_b, w_b
+    return frames.state_from_odometry_floats(*values), v_b, w_b
 
 
 def odometry_to_state(msg: Odometry, quaternion_tolerance: float = 0.1) -> np.ndarray:
@@ -181,6 +184,11 @@ class OdometryFields(NamedTuple):
     @property
     def stamp(self) -> Time:
         """A new builtin_interfaces/Time of the stamp."""
+        return Time(sec=self.sec, nanosec=self.nanosec)
+
+    def make_stamp(self) -> Time:
+        """:attr:`stamp`, as a factory: a message object costs tens of µs on a thread that has
+        just woken up, so the node builds one only for a message that carries it."""
         return Time(sec=self.sec, nanosec=self.nanosec)
 
     @property

@@ -10,7 +10,7 @@ subscribes (each costs ~0.1 ms per step).
 from __future__ import annotations
 
 import array
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -72,21 +72,23 @@ class PathBuilder:
 
 
 def publish_optional(pubs: Mapping[str, Any], enabled: Mapping[str, bool], result: StepResult,
-                     sol: MpcSolution, path: PathBuilder, frame_id: str, stamp: Time, ns: int) -> None:
+                     sol: MpcSolution, path: PathBuilder, frame_id: str,
+                     stamp: Callable[[], Time], ns: int) -> None:
     """Disturbance, perturbation, path and markers of ``sol`` (``result``'s plan) stamped
-    ``stamp`` (``ns`` in ns): each built only when ``enabled`` (the node's ``publish_*``
-    parameters, same keys as ``pubs``) and someone subscribes to its publisher."""
+    ``stamp()`` (``ns`` in ns; a factory: no stamp object unless a message is built): each
+    built only when ``enabled`` (the node's ``publish_*`` parameters, same keys as ``pubs``)
+    and someone subscribes to its publisher."""
     def wanted(key: str) -> bool:
         return bool(enabled[key] and pubs[key].get_subscription_count())
 
     if wanted("disturbance"):
-        pubs["disturbance"].publish(disturbance_msg(sol.disturbance, frame_id, stamp))
+        pubs["disturbance"].publish(disturbance_msg(sol.disturbance, frame_id, stamp()))
     if wanted("perturbation"):
         pubs["perturbation"].publish(perturbation_msg(sol.g))
     if wanted("path"):
         pubs["path"].publish(path.build(sol, ns))
     if wanted("markers"):
-        pubs["markers"].publish(markers_msg(result, frame_id, stamp))
+        pubs["markers"].publish(markers_msg(result, frame_id, stamp()))
 
 
 def disturbance_msg(d: np.ndarray, frame_id: str, stamp: Time) -> Vector3Stamped:

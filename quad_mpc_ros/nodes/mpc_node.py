@@ -45,6 +45,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
@@ -128,7 +129,7 @@ class MpcNode(ProcessHooks, LifecycleNode):
         e.timer(1.0, self._publish_diagnostics, live=False)  # it reports the liveness
         if self.cfg.command_rate > 0.0:
             e.timer(1.0 / self.cfg.command_rate, self._on_command_timer)
-        self._newest: tuple[conversions.OdometryFields, Any] | None = None
+        self._newest: conversions.OdometryFields | None = None
         self._stream_warnings = StreamWarnings()  # first imperfections of the odometry stream
         self._unsent = UnsentStatus()  # a status that found no reader, for the step's re-send
         self._messages = StatusMessages(self.get_name(), self.get_fully_qualified_name(),
@@ -138,7 +139,8 @@ class MpcNode(ProcessHooks, LifecycleNode):
         self._setpoints = SetpointOutputs(e, self.cfg.publish["attitude"], self.cfg.publish["body_rate"],
                                           self.world_frame, self.body_frame)
         self._stale, self._frames_warned = False, False
-        self._last_odom_time, self._last_stamp = time.monotonic(), None
+        self._last_odom_time = time.monotonic()
+        self._last_odom: conversions.OdometryFields | None = None  # its stamp: _now_stamp's floor
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         assert self.loop is not None  # activate follows configure (lifecycle)
@@ -177,19 +179,21 @@ class MpcNode(ProcessHooks, LifecycleNode):
         except ValueError as exc:
             self.get_logger().warn(f"{exc}: dropped", throttle_duration_sec=1.0)
             return
-        self._last_odom_time, self._last_stamp = time.monotonic(), (stamp := odo.stamp)
+        self._last_odom_time, self._last_odom = time.monotonic(), odo
         if self.cfg.command_rate > 0.0:
-            self._newest = (odo, stamp)  # answered by the command-rate timer
+            self._newest = odo  # answered by the command-rate timer
         else:
-            self._answer(loop, odo, stamp)
+            self._answer(loop, odo)
 
     def _on_command_timer(self) -> None:  # command_rate: answer the newest odometry, if new
         newest, self._newest = self._newest, None
         if newest is not None and self.loop is not None and self._cmd_pub.is_activated:
-            self._answer(self.loop, *newest)
+            self._answer(self.loop, newest)
 
-    def _answer(self, loop: GuidanceLoop, odo: conversions.OdometryFields, stamp: Any) -> None:
-        """One command for one odometry message (none for a dropped, out-of-order one)."""
+    def _answer(self, loop: GuidanceLoop, odo: conversions.OdometryFields) -> None:
+        """One command for one odometry message (none for a dropped, out-of-order one). The
+        outputs other than the command get the odometry's stamp from ``odo.make_stamp``: a
+        message object is built only for an output that is sent."""
         self._note_odometry(odo)
         ns = odo.stamp_ns
         x = None
@@ -206,7 +210,8 @@ class MpcNode(ProcessHooks, LifecycleNode):
             return
         if not publish_live(self, self._cmd_pub, self._wrench.serialize(result.u, odo.sec, odo.nanosec)):
             return  # shutting down
-        self._setpoints.publish(result, stamp, float(x[5]) if x is not None else 0.0)
+        if self._setpoints.enabled:
+            self._setpoints.publish(result, odo.stamp, float(x[5]) if x is not None else 0.0)
         if result.kind == "repeated":  # a re-sent step: its status too, if it found no reader
             if (unsent := self._unsent.take(ns)) is not None:
                 self._unsent.note(ns, self._publish_status(*unsent), unsent)
@@ -214,9 +219,9 @@ class MpcNode(ProcessHooks, LifecycleNode):
         if result.kind == "invalid":
             self.get_logger().warn(f"{loop.problems.last}; sending the hover command "
                                    f"({loop.invalid_odom_count} so far)", throttle_duration_sec=1.0)
-            self._publish_status(stamp, DiagnosticStatus.WARN, loop.problems.last, None)
+            self._publish_status(odo.make_stamp, DiagnosticStatus.WARN, loop.problems.last, None)
             return
-        self._report_solved(result, stamp, ns)
+        self._report_solved(result, odo.make_stamp, ns)
 
     def _note_odometry(self, odo: conversions.OdometryFields) -> None:
         """Log odometry coming back after a stale period, and (once) frames other than ours."""
@@ -227,8 +232,8 @@ class MpcNode(ProcessHooks, LifecycleNode):
             self._frames_warned = True
             self.get_logger().warn(text)
 
-    def _report_solved(self, result: StepResult, stamp: Any, ns: int) -> None:
-        """The optional plan messages and the status of a solved step."""
+    def _report_solved(self, result: StepResult, stamp: Callable[[], Time], ns: int) -> None:
+        """The optional plan messages and the status of a solved step (``stamp()``: its stamp)."""
         if result.new_episode:
             self.get_logger().info("odometry time went backwards (plant reset?): new episode, warm start "
                                    "cleared", throttle_duration_sec=2.0)
@@ -242,19 +247,22 @@ class MpcNode(ProcessHooks, LifecycleNode):
         args = (stamp, level, sol.status, result)
         self._unsent.note(ns, self._publish_status(*args), args)
 
-    def _publish_status(self, stamp: Any, level: bytes, message: str, result: StepResult | None) -> bool:
-        """``mpc/status``: built only while someone subscribes (its key/values and the plan cost
-        it reports cost ~0.3 ms per step); True if published. ``result``: a solved step or None."""
+    def _publish_status(self, stamp: Callable[[], Time], level: bytes, message: str,
+                        result: StepResult | None) -> bool:
+        """``mpc/status`` stamped ``stamp()``: built only while someone subscribes (its
+        key/values and the plan cost it reports cost ~0.3 ms per step); True if published.
+        ``result``: a solved step or None."""
         if self.loop is None or not self._status_pub.get_subscription_count():
             return False
         age = time.monotonic() - self._last_odom_time
-        self._status_pub.publish(self._messages.status(self.loop.status(result), stamp, level, message,
+        self._status_pub.publish(self._messages.status(self.loop.status(result), stamp(), level, message,
                                                        self._stale, age))
         return True
 
-    def _now_stamp(self) -> Any:
+    def _now_stamp(self) -> Time:
         """Node time (sim time with use_sim_time), never before the last odometry stamp."""
-        return conversions.not_before(self.get_clock().now().to_msg(), self._last_stamp)
+        last = self._last_odom.stamp if self._last_odom is not None else None
+        return conversions.not_before(self.get_clock().now().to_msg(), last)
 
     def _check_stale(self) -> None:
         age = time.monotonic() - self._last_odom_time
@@ -263,7 +271,7 @@ class MpcNode(ProcessHooks, LifecycleNode):
         if not self._stale:
             self.get_logger().warn(f"no odometry for {age:.1f} s: status stale")
         self._stale = True
-        self._publish_status(self._now_stamp(), DiagnosticStatus.STALE, f"no odometry for {age:.1f} s", None)
+        self._publish_status(self._now_stamp, DiagnosticStatus.STALE, f"no odometry for {age:.1f} s", None)
 
     def _publish_diagnostics(self) -> None:
         if self.loop is not None:  # the timer exists while configured

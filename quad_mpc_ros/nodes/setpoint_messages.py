@@ -40,6 +40,7 @@ class SetpointOutputs:
         self._rate = pub(TwistStamped, names.BODY_RATE, COMMAND_QOS) if body_rate else None
         self._att_msg, self._rate_msg = QuaternionStamped(), TwistStamped()
         self._att_msg.header.frame_id, self._rate_msg.header.frame_id = world_frame, body_frame
+        self.enabled = attitude or body_rate  # False: publish() sends nothing
 
     def publish(self, result: StepResult, stamp: Any, yaw: float) -> None:
         """The outputs of ``result`` stamped ``stamp``; ``yaw`` (rad): the measured heading,

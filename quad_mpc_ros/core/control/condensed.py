@@ -21,6 +21,7 @@ deterministic numpy on its arguments (no state); :mod:`.dense` uses them per wei
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -274,7 +275,8 @@ class StepMaps:
     qp_lo, qp_hi (N + B,): the constant parts of the hard QP bounds [u1 limits - m g; -+bound];
     bound_tol (B,): bound + the hard answer's tolerance; ux0 (4, 12), ug0 (4, 4N): the dU_0
     rows of ux, ug; hard_finite: whether the constant parts of the hard bounds are finite
-    (then the back-end's inf mapping is skipped).
+    (then the back-end's inf mapping is skipped); reach: the closed form's sufficient
+    feasibility test (:class:`ReachTest`).
     """
 
     cf_step: np.ndarray
@@ -287,6 +289,7 @@ class StepMaps:
     ux0: np.ndarray
     ug0: np.ndarray
     hard_finite: bool = True
+    reach: ReachTest | None = None
 
 
 #: Tolerance (rad, rad/s) on the state bounds of a hard-QP answer (the solvers' own tolerance).
@@ -306,4 +309,58 @@ def step_maps(pred: Prediction, rows: BoundedRows, cf_check: np.ndarray, cf_plan
     qp_hi = np.concatenate([np.full(n, lim.u1_max - hover_thrust), rows.bound])
     return StepMaps(cf_step, cf_add, cf_lo, cf_hi, qp_lo, qp_hi, rows.bound + HARD_TOL,
                     np.ascontiguousarray(pred.ux[:4]), np.ascontiguousarray(pred.ug[:4]),
-                    bool(np.isfinite(qp_lo).all() and np.isfinite(qp_hi).all()))
+                    bool(np.isfinite(qp_lo).all() and np.isfinite(qp_hi).all()),
+                    reach_test(cf_step, rows, lim, hover_thrust, n))
+
+
+#: Relative slack of :meth:`ReachTest.holds` (far above the rounding of the products it bounds).
+REACH_SLACK = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class ReachTest:
+    """A sufficient test of eq. 12 for the closed form toward a steady-state target, on 7
+    numbers instead of the N + B rows (the usual high-rate step near the target passes it; when
+    it fails the rows are checked one by one, so no feasible closed form is lost that way).
+
+    Row r of the closed form's bounded rows is w_r = cf_step[4 + r] e0 (e0 (12,) the error), so
+    |w_r| <= sum_j |cf_step[4 + r, j]| |e0_j| <= reach[group(r)] |e0|, with groups 0: the U1
+    rows, 1 + i: the rows of quantity BOUNDED_IDX[i]. A steady-state target (dU1_s, phi_s,
+    theta_s) shifts the U1 rows to Ue1 + dU1_s + w, the phi and theta rows by phi_s, theta_s
+    (the others by 0), so every bound holds when each group's reach is within its margin.
+
+    reach (7, 12); u1 (lo, hi) N: the U1 limits less Ue1; bound (6,): the smallest bound of each
+    quantity's rows (rad, rad/s; inf when it has none); u0 (4, 12): the rows of dU_0 (v_0 at G
+    = M e0), contiguous.
+    """
+
+    reach: np.ndarray
+    u1: tuple[float, float]
+    bound: tuple[float, ...]
+    u0: np.ndarray
+
+    def holds(self, e0: np.ndarray, du1: float, phi: float, theta: float) -> bool:
+        """True when every bound of eq. 12 surely holds for the closed form with error e0 (12,)
+        toward the steady state (dU1_s N, phi_s rad, theta_s rad); False: check the rows."""
+        r = (self.reach @ np.abs(e0)).tolist()  # [U1, phi, theta, psi, p, q, r] reaches
+        (lo, hi), b, k = self.u1, self.bound, 1.0 - REACH_SLACK
+        return (r[0] <= min(hi - du1, du1 - lo) * k and r[1] <= (b[0] - abs(phi)) * k
+                and r[2] <= (b[1] - abs(theta)) * k and r[3] <= b[2] * k and r[4] <= b[3] * k
+                and r[5] <= b[4] * k and r[6] <= b[5] * k)
+
+
+def reach_test(cf_step: np.ndarray, rows: BoundedRows, lim: Limits, hover_thrust: float,
+               n: int) -> ReachTest:
+    """The :class:`ReachTest` of a closed form cf_step (4 + N + B, 12) with bounded rows
+    ``rows``, limits ``lim``, hover thrust (N) and horizon n."""
+    mag = np.abs(cf_step[4:])
+    reach = np.zeros((1 + len(BOUNDED_IDX), cf_step.shape[1]))
+    reach[0] = mag[:n].max(axis=0)
+    bound = []
+    for i in range(len(BOUNDED_IDX)):
+        mine = rows.quantity == i
+        if mine.any():
+            reach[1 + i] = mag[n:][mine].max(axis=0)
+        bound.append(float(rows.bound[mine].min()) if mine.any() else math.inf)
+    return ReachTest(reach, (lim.u1_min - hover_thrust, lim.u1_max - hover_thrust), tuple(bound),
+                     np.ascontiguousarray(cf_step[:4]))

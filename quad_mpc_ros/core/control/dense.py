@@ -268,6 +268,10 @@ class DenseFormulation:
         (offsets dU_ref, X_ref), the yaw bound to the yaw error as in paper mode.
         """
         prob, ng, tr = self.problem, 4 * self._n, tracking
+        reach = prob.maps.reach
+        if (self.options.fast_path and tr.c is None and tr.steady is not None and reach is not None
+                and reach.holds(tr.e0, *tr.steady)):  # surely feasible: the rows need no check
+            return self._closed_form_shifted(tr, reach.u0 @ tr.e0, t0, d)
         u1_ref = tr.r_inputs[:, 0]
         s_ref = tr.r_states[1:].reshape(-1)[prob.rows.sel]
         s_ref[self._yaw_rows] = 0.0  # yaw: its error (s_ref is a fresh copy)
@@ -366,7 +370,7 @@ class DenseFormulation:
         """The input sent toward a reference: u = Ue + dU_ref,0 + v_0 (4,), a new array, its
         U1 clipped to the bounds (only solver tolerance can pass them; the bound is hard)."""
         lim = self._lim
-        u = self._ue + tr.r_inputs[0] + v0
+        u = self._ue + tr.input0 + v0
         u[0] = min(max(u[0], lim.u1_min), lim.u1_max)
         return u
 
@@ -376,7 +380,7 @@ class DenseFormulation:
         n, ue = self._n, self._ue
         v = plan[:4 * n].reshape(n, 4)
         e = plan[4 * n:].reshape(n, 12)
-        v0 = u - ue - tr.r_inputs[0]
+        v0 = u - ue - tr.input0
         return {"g": g.reshape(n, 4).copy(), "predicted_states": tr.r_states[1:] + e,
                 "predicted_inputs": ue + tr.r_inputs + v,
                 "stage_cost": float(tr.e0 @ (self._q * tr.e0) + v0 @ (self._r * v0)),
@@ -396,7 +400,7 @@ class DenseFormulation:
             om = self._offset_maps()
             e, v = e + om.sc @ tr.c, v + om.uc @ tr.c
         e, v = e.reshape(n, 12), v.reshape(n, 4)
-        v0 = u - self._ue - tr.r_inputs[0]
+        v0 = u - self._ue - tr.input0
         cost = self._plan_cost(e, v) if np.isfinite(e).all() and np.isfinite(v).all() else 0.0
         return MpcSolution(
             u=u, g=np.zeros((n, 4)), predicted_states=tr.r_states[1:] + e,

@@ -159,10 +159,12 @@ class SetpointTarget:
         if self.goal is None:
             if self.hold is None:
                 self.hold = np.append(np.asarray(x[0:3], dtype=float), float(x[5]))
-            hx, hy, hz = self.hold[0:3].tolist()  # floats: per message
+                self.hold.setflags(write=False)  # shared by the steps' targets, never changed
+                self._hold_xyz = self.hold[0:3].tolist()
+            hx, hy, hz = self._hold_xyz  # floats: per message
             px, py, pz = x[0:3].tolist() if isinstance(x, np.ndarray) else x[0:3]
             dist = math.sqrt((hx - px) ** 2 + (hy - py) ** 2 + (hz - pz) ** 2)
-            return StepTarget(self.hold.copy(), None, "hold", dist)
+            return StepTarget(self.hold, None, "hold", dist)
         target, dist = carrot(self.goal, np.asarray(x[0:3], dtype=float), self.max_distance)
         return StepTarget(target, self.goal.copy(), "goal", dist)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -195,15 +196,40 @@ class MpcSetup:
 class Tracking:
     """One step toward a steady-state target or along a reference (docs/maths.md §11).
 
-    r_states (N+1, 12): X_ref,0..N (absolute); r_inputs (N, 4): dU_ref,0..N-1 (to Ue); e0 (12,):
-    initial error X - X_ref,0 (yaw wrapped to [-pi, pi)); c (12N,): affine term C_k = A X_ref,k +
-    B dU_ref,k + E d - X_ref,k+1 of the error dynamics, or None for a fixed target (C = 0).
+    e0 (12,): initial error X - X_ref,0 (yaw wrapped to [-pi, pi)); c (12N,): affine term C_k =
+    A X_ref,k + B dU_ref,k + E d - X_ref,k+1 of the error dynamics, or None for a fixed target
+    (C = 0); states: X_ref,0..N (N+1, 12) (absolute), or for a fixed target its steady state
+    X_s (12,), held over the horizon; inputs: dU_ref,0..N-1 (N, 4) (to Ue), or dU_s (4,);
+    horizon: N; steady: a fixed target's (dU1_s N, phi_s rad, theta_s rad), the offsets of the
+    U1, phi and theta rows at every step of the horizon (None for a reference).
+    :attr:`r_states` (N+1, 12) and :attr:`r_inputs` (N, 4) give both kinds as arrays over the
+    horizon (a fixed target's built at first read: a closed-form step toward it needs only
+    its first row).
     """
 
-    r_states: np.ndarray
-    r_inputs: np.ndarray
     e0: np.ndarray
     c: np.ndarray | None
+    states: np.ndarray
+    inputs: np.ndarray
+    horizon: int
+    steady: tuple[float, float, float] | None = None
+
+    @cached_property
+    def r_states(self) -> np.ndarray:
+        """(N+1, 12) X_ref,0..N (a fixed target's steady state repeated)."""
+        s = self.states
+        return s if s.ndim == 2 else s[None, :].repeat(self.horizon + 1, axis=0)
+
+    @cached_property
+    def r_inputs(self) -> np.ndarray:
+        """(N, 4) dU_ref,0..N-1 (a fixed target's dU_s repeated)."""
+        u = self.inputs
+        return u if u.ndim == 2 else u[None, :].repeat(self.horizon, axis=0)
+
+    @property
+    def input0(self) -> np.ndarray:
+        """(4,) dU_ref,0, the reference input offset of the command sent now."""
+        return self.inputs[0] if self.inputs.ndim == 2 else self.inputs
 
 
 class Formulation(Protocol):

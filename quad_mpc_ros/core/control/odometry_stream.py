@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, fields
 from enum import StrEnum
+from typing import NamedTuple
 
 from ..infra.validation import finite_float
 
@@ -69,8 +70,7 @@ class StreamCounters:
         return {f"odom_{f.name}": getattr(self, f.name) for f in fields(self)}
 
 
-@dataclass(frozen=True)
-class Observation:
+class Observation(NamedTuple):
     """One stamp's classification and, for NEXT and GAP, the interval since the last (s)."""
 
     arrival: Arrival

@@ -29,7 +29,7 @@ from ..model.params import QuadParams
 from .estimator import DisturbanceEstimator
 from .mpc_types import MpcOptions, MpcSetup, Tracking
 from .reference import Reference
-from .steady_state import FeedForward, reference_states, steady_state_target
+from .steady_state import FeedForward, reference_states, steady_state_arrays
 
 
 def checked_disturbance(given: np.ndarray) -> np.ndarray:
@@ -108,10 +108,8 @@ class OffsetFreeStrategy:
         est = self.estimator
         assert est is not None  # always set here (typing only)
         est.set_yaw(yaw)
-        est.update(x, self._last_u if applied is None else applied, interval)
-        if given is not None:
-            return checked_disturbance(given)
-        return est.disturbance
+        d = est.update(x, self._last_u if applied is None else applied, interval)  # a new array
+        return d if given is None else checked_disturbance(given)
 
     def record(self, u: np.ndarray) -> None:
         """Keep u as the default ``applied`` of the next step."""
@@ -166,15 +164,13 @@ class ReferenceTracker:
         """
         n, ff = setup.horizon, self.feedforward(setup.yaw)
         if ref is None:
-            xs, us = steady_state_target(target, d, ff)
-            # copies, not broadcast_to views: the same values, far less Python per step
-            r_states = xs[None, :].repeat(n + 1, axis=0)
-            r_inputs = us[None, :].repeat(n, axis=0)
-            c = None
+            phi, theta, du1 = ff.steady(d)
+            states, inputs = steady_state_arrays(target, phi, theta, du1)  # held over the horizon
+            c, steady, first = None, (du1, phi, theta), states
         else:
-            r_states, r_inputs = reference_states(ref, d, ff)
-            c = (r_states[:-1] @ setup.a.T + r_inputs @ setup.b.T + self._e @ d
-                 - r_states[1:]).ravel()
-        e0 = x - r_states[0]
-        e0[5] = (x[5] - r_states[0, 5] + math.pi) % (2.0 * math.pi) - math.pi
-        return Tracking(r_states, r_inputs, e0, c)
+            states, inputs = reference_states(ref, d, ff)
+            c = (states[:-1] @ setup.a.T + inputs @ setup.b.T + self._e @ d - states[1:]).ravel()
+            steady, first = None, states[0]
+        e0 = x - first  # first: X_ref,0
+        e0[5] = (x[5] - first[5] + math.pi) % (2.0 * math.pi) - math.pi
+        return Tracking(e0, c, states, inputs, n, steady)

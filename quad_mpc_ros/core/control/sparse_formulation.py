@@ -90,7 +90,7 @@ class SparseFormulation:
         dist = np.array(d, dtype=float)
         if not plan.ok:
             return self._fallback(tr.e0, c, tr, None, dist, plan.status, plan.iterations, t0)
-        u = self._ue + tr.r_inputs[0] + plan.v0
+        u = self._ue + tr.input0 + plan.v0
         u[0] = min(max(u[0], self._lim.u1_min), self._lim.u1_max)  # tolerance only: bound is hard
         if not _finite(u):
             return self._fallback(tr.e0, c, tr, None, dist, "non-finite input",
@@ -98,7 +98,7 @@ class SparseFormulation:
         ue, q, r = self._ue, self._q, self._r
 
         def lazy() -> dict:
-            v0 = u - ue - tr.r_inputs[0]
+            v0 = u - ue - tr.input0
             return {"g": plan.g, "predicted_states": tr.r_states[1:] + plan.e,
                     "predicted_inputs": ue + tr.r_inputs + plan.v,
                     "stage_cost": float(tr.e0 @ (q * tr.e0) + v0 @ (r * v0)), "cost": plan.cost}

@@ -46,6 +46,17 @@ class FeedForward:
         self.inv_m = 1.0 / params.m
         self.tilt_max = TILT_FRACTION * params.limits.angle_max
         self.yaw = float(yaw)
+        self._hold_rows = (-self.inv_m * self.g_inv).tolist()  # steady(): [phi, theta, dU1] per d
+
+    def steady(self, d: np.ndarray) -> tuple[float, float, float]:
+        """:meth:`solve` with no acceleration or velocity, on floats (one fixed target per step:
+        three rows of three products, not a dozen array operations): (phi rad, theta rad, dU1
+        N) holding against d (3,) N, tilts clipped."""
+        d0, d1, d2 = d.tolist() if isinstance(d, np.ndarray) else d
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self._hold_rows
+        t = self.tilt_max
+        phi, theta = a0 * d0 + a1 * d1 + a2 * d2, b0 * d0 + b1 * d1 + b2 * d2
+        return min(max(phi, -t), t), min(max(theta, -t), t), c0 * d0 + c1 * d1 + c2 * d2
 
     def solve(self, acc: np.ndarray | None, vel: np.ndarray | None, d: np.ndarray) -> np.ndarray:
         """(..., 3) [phi (rad), theta (rad), dU1 (N)] with tilts clipped (module doc).
@@ -74,14 +85,16 @@ def steady_state_target(target: np.ndarray, d: np.ndarray, ff: FeedForward) -> t
     cancelling d, velocities and rates zero; dU_s = [dU1, 0, 0, 0] (N) relative to
     Ue = [m g, 0, 0, 0].
     """
-    y = ff.solve(None, None, d)
-    xs = np.zeros(12)
-    xs[0:3] = target[0:3]
-    xs[3:5] = y[0:2]
-    xs[5] = target[3]
-    us = np.zeros(4)
-    us[0] = y[2]
-    return xs, us
+    return steady_state_arrays(target, *ff.steady(d))
+
+
+def steady_state_arrays(target: np.ndarray, phi: float, theta: float,
+                        du1: float) -> tuple[np.ndarray, np.ndarray]:
+    """(X_s (12,), dU_s (4,)) of :func:`steady_state_target` from the steady tilt (phi, theta
+    rad) and thrust offset dU1 (N) of :meth:`FeedForward.steady`."""
+    x, y, z, yaw = target.tolist() if isinstance(target, np.ndarray) else target
+    xs = np.array([x, y, z, phi, theta, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    return xs, np.array([du1, 0.0, 0.0, 0.0])
 
 
 def reference_states(ref: Reference, d: np.ndarray, ff: FeedForward) -> tuple[np.ndarray, np.ndarray]:

@@ -207,10 +207,18 @@ def odometry_to_state(
     The yaw comes back in [-pi, pi] (the MPC wraps the yaw error anyway). Raises ValidationError on a
     zero/non-finite quaternion or at gimbal lock.
     """
-    px, py, pz = _vec(position, 3, "position")
-    phi, theta, psi = _euler_tuple(*_vec(quaternion, 4, "quaternion"))
-    vx, vy, vz = _vec(v_body, 3, "v_body")
-    p, q, r = _vec(omega_body, 3, "omega_body")
+    return state_from_odometry_floats(*_vec(position, 3, "position"), *_vec(quaternion, 4, "quaternion"),
+                                      *_vec(v_body, 3, "v_body"), *_vec(omega_body, 3, "omega_body"))
+
+
+def state_from_odometry_floats(px: float, py: float, pz: float, qx: float, qy: float, qz: float,
+                               qw: float, vx: float, vy: float, vz: float, p: float, q: float,
+                               r: float) -> np.ndarray:
+    """:func:`odometry_to_state` on the 13 numbers (position, quaternion xyzw, body velocity,
+    body rate), unchecked in number (the nodes' per-message path, whose fields are decoded
+    floats); the inverse of :func:`state_to_odometry_floats`. Raises ValidationError as
+    :func:`odometry_to_state` does."""
+    phi, theta, psi = _euler_tuple(qx, qy, qz, qw)
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cs, ss = math.cos(psi), math.sin(psi)
