@@ -32,12 +32,18 @@ Python (decoding, the guidance step, the command) costs in the running process.
 ``--param NAME:=VALUE`` (repeatable): an extra ``mpc_node`` parameter, e.g. ``command_rate:=10.0``
 or ``latency_compensation:=true``, to price a setting on the same stream.
 
+``--against DIR``: first the same stream against the ``mpc_node`` of another checkout (``DIR``, the
+folder that holds its ``quad_mpc_ros`` package, e.g. a ``git worktree`` of an earlier commit;
+put first on the node's ``PYTHONPATH``), then against this one's, each run: the result adds its
+figures (``against``) and ``cpu_ratio_to_against``, this node's CPU per answer over the other's
+(a before/after ratio measured side by side, minute by minute, so the host's load moves both).
+
 ``--runs K``: K measurements one after the other (the figure moves with the host's load from
 minute to minute), printed as ``{"runs": [...], "summary": ...}``: min, median and max of the
 main figures and how many runs stayed within the odometry-rate goal, 25 % of a core.
 
 Run: ``python bench/bench_mpc_cpu.py [--rate 250] [--seconds 20] [--noise 0.002] [--param ...]
-[--reference] [--runs K]``; prints one JSON line.
+[--reference] [--against DIR] [--runs K]``; prints one JSON line.
 """
 from __future__ import annotations
 
@@ -149,11 +155,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", action="store_true",
                     help="first the same stream against bare rclpy echoes of objects and of bytes "
                          "(bench_ros.py's)")
+    ap.add_argument("--against", type=Path, metavar="DIR",
+                    help="first the mpc_node of another checkout (the folder holding its quad_mpc_ros)")
     ap.add_argument("--runs", type=int, default=1,
                     help="repeat the measurement (each with --reference's echoes first) and add a summary")
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error("--runs must be >= 1")
+    if args.against is not None and not (args.against / "quad_mpc_ros" / "nodes" / "mpc_node.py").is_file():
+        ap.error(f"--against: no quad_mpc_ros/nodes/mpc_node.py under {args.against}")
     from quad_mpc_ros.ros_env import ensure_ament_prefix_path
 
     claim = _domain()
@@ -163,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         runs = []
         for k in range(args.runs):
-            runs.append(_run(args))
+            runs.append(_run(args, ours_first=bool(k % 2)))
             if args.runs > 1:
                 print(f"run {k + 1}/{args.runs}: mpc_node {runs[-1]['mpc_node_cpu_percent']:.1f} % of a core",
                       file=sys.stderr, flush=True)
@@ -173,8 +183,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _run(args: argparse.Namespace) -> dict:
-    """One measurement: the reference echoes (``--reference``), then mpc_node; its figures."""
+def _run(args: argparse.Namespace, ours_first: bool = False) -> dict:
+    """One measurement: the reference echoes (``--reference``), then mpc_node and, with
+    ``--against``, the other checkout's (before ours unless ``ours_first``: --runs alternates
+    the order); its figures."""
     from quad_mpc_ros.suite import child_env
 
     argv_node = [sys.executable, "-m", "quad_mpc_ros.nodes.mpc_node", "--ros-args",
@@ -187,8 +199,16 @@ def _run(args: argparse.Namespace) -> dict:
             echo = [sys.executable, str(HERE / "bench_ros.py"), "--pp-echo", "events",
                     str(args.seconds + 120.0), "node-qos", *extra]
             refs[name] = _measure(echo, child_env(), args, name)
+    other = None
+    if args.against is not None and not ours_first:
+        other = _measure_against(argv_node, args)
     # the node's environment as bring-up gives it (single-threaded BLAS, as its entry point)
     res = _measure(argv_node, child_env(), args, "mpc_node")
+    if args.against is not None and ours_first:
+        other = _measure_against(argv_node, args)
+    if other is not None:
+        res["against"] = other
+        res["cpu_ratio_to_against"] = res["cpu_ms_per_answer"] / other["cpu_ms_per_answer"]
     for name, ref in refs.items():
         ref["echo_cpu_percent"] = ref.pop("mpc_node_cpu_percent")
         res[f"reference_{name}"] = ref
@@ -198,11 +218,23 @@ def _run(args: argparse.Namespace) -> dict:
     return res
 
 
+def _measure_against(argv_node: list[str], args: argparse.Namespace) -> dict:
+    """``_measure`` of the node of the checkout ``args.against``: its folder first on the node's
+    ``PYTHONPATH`` (the node runs in /, so that package, not this one, is imported)."""
+    from quad_mpc_ros.suite import child_env
+
+    env = child_env()
+    first = [str(args.against.resolve()), env.get("PYTHONPATH", "")]
+    env["PYTHONPATH"] = os.pathsep.join(p for p in first if p)
+    return _measure(argv_node, env, args, "against")
+
+
 #: The odometry-rate goal: mpc_node within a quarter of one core at 250 Hz (% of one core).
 GOAL_PERCENT = 25.0
 #: The figures :func:`summary` gives min, median and max of (the ones a run has).
 SUMMARY_KEYS = ("mpc_node_cpu_percent", "cpu_ms_per_answer", "answered_fraction",
-                "project_ms_per_answer", "cpu_ratio_to_raw_echo", "cpu_ratio_to_echo")
+                "project_ms_per_answer", "cpu_ratio_to_raw_echo", "cpu_ratio_to_echo",
+                "cpu_ratio_to_against")
 
 
 def summary(runs: list[dict]) -> dict:
@@ -218,6 +250,8 @@ def summary(runs: list[dict]) -> dict:
     for name in REFERENCES:
         if f"reference_{name}" in runs[0]:
             out[f"{name}_cpu_percent"] = spread([r[f"reference_{name}"]["echo_cpu_percent"] for r in runs])
+    if "against" in runs[0]:
+        out["against_cpu_percent"] = spread([r["against"]["mpc_node_cpu_percent"] for r in runs])
     out["goal_percent"] = GOAL_PERCENT
     out["runs_within_goal"] = sum(r["mpc_node_cpu_percent"] <= GOAL_PERCENT for r in runs)
     out["runs"] = len(runs)

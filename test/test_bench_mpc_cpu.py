@@ -91,3 +91,46 @@ def test_bench_mpc_cpu_prints_the_node_and_both_echoes():
     assert res["cpu_ms_per_answer"] > raw["cpu_ms_per_answer"]
     assert res["project_ms_per_answer"] == pytest.approx(res["cpu_ms_per_answer"] - raw["cpu_ms_per_answer"])
     assert res["cpu_ratio_to_raw_echo"] > 1.0
+
+
+def test_summary_spreads_the_ratio_to_another_checkout():
+    runs = [{"mpc_node_cpu_percent": cpu, "cpu_ms_per_answer": cpu / 25.0, "answered_fraction": 1.0,
+             "cpu_ratio_to_against": cpu / other, "against": {"mpc_node_cpu_percent": other}}
+            for cpu, other in ((20.0, 25.0), (18.0, 20.0))]
+    s = bench_mpc_cpu.summary(runs)
+    assert s["cpu_ratio_to_against"] == {"min": 0.8, "median": pytest.approx(0.85), "max": 0.9}
+    assert s["against_cpu_percent"] == {"min": 20.0, "median": 22.5, "max": 25.0}
+
+
+@pytest.mark.ros
+def test_against_runs_the_other_checkouts_node(tmp_path):
+    """--against DIR: the first node is DIR's package (a copy that says so when it starts),
+    the second this checkout's, and the ratio of their CPU per answer is printed."""
+    import shutil
+
+    root = BENCH.parent
+    other = tmp_path / "other"
+    shutil.copytree(root / "quad_mpc_ros", other / "quad_mpc_ros",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    node = other / "quad_mpc_ros" / "nodes" / "mpc_node.py"
+    node.write_text(node.read_text().replace(
+        "def main(args: list[str] | None = None) -> int:\n",
+        "def main(args: list[str] | None = None) -> int:\n    print('OTHER CHECKOUT', flush=True)\n"))
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    out = subprocess.run([sys.executable, str(BENCH / "bench_mpc_cpu.py"), "--rate", "100",
+                          "--seconds", "2", "--against", str(other)],
+                         capture_output=True, text=True, timeout=240,
+                         env={**os.environ, "TMPDIR": str(logs)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["against"]["answered_fraction"] > 0.9 and res["answered_fraction"] > 0.9
+    assert res["cpu_ratio_to_against"] == pytest.approx(res["cpu_ms_per_answer"]
+                                                        / res["against"]["cpu_ms_per_answer"])
+    (against_log,) = logs.glob("bench_mpc_cpu_*_against.log")
+    (ours_log,) = logs.glob("bench_mpc_cpu_*_mpc_node.log")
+    assert "OTHER CHECKOUT" in against_log.read_text()
+    assert "OTHER CHECKOUT" not in ours_log.read_text()
+    bad = subprocess.run([sys.executable, str(BENCH / "bench_mpc_cpu.py"), "--against", str(tmp_path)],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "no quad_mpc_ros/nodes/mpc_node.py" in bad.stderr
