@@ -139,6 +139,7 @@ class SetpointTarget:
         self.max_distance = finite_float(max_distance, "max_setpoint_distance", strictly_positive=True)
         self.goal: np.ndarray | None = None
         self.hold: np.ndarray | None = None
+        self._hold_xyz: list[float] = []  # the hold's position as floats (target_for)
 
     def set_goal(self, goal: Sequence[float]) -> None:
         """Fly to ``goal`` (4,) [x, y, z, yaw] (or (3,): yaw of the current goal/hold, else 0)."""

@@ -122,12 +122,11 @@ class GuidanceTarget(SetpointTarget):
         """The trajectory's reference at this step (mode 'trajectory'), or a carrot toward its
         current point when that is beyond reach (mode 'goal', clamped); else the setpoint
         behaviour."""
+        position = np.array(x[0:3], dtype=float)  # a copy: the caller's x may change
+        self._last = (position, int(stamp_ns))
         active = self.trajectory
         if active is None:
-            self._last = (np.array(x[0:3], dtype=float), int(stamp_ns))
             return super().target_for(x, stamp_ns)
-        position = np.array(x[0:3], dtype=float)
-        self._last = (position, int(stamp_ns))
         if active.start_ns is None:
             active.start_ns = int(stamp_ns)
         ref = self._sample(active.points, (stamp_ns - active.start_ns) / 1e9)
