@@ -184,7 +184,7 @@ class OdometryFields(NamedTuple):
     @property
     def stamp(self) -> Time:
         """A new builtin_interfaces/Time of the stamp."""
-        return Time(sec=self.sec, nanosec=self.nanosec)
+        return self.make_stamp()
 
     def make_stamp(self) -> Time:
         """:attr:`stamp`, as a factory: a message object costs tens of µs on a thread that has

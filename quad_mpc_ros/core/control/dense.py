@@ -268,9 +268,9 @@ class DenseFormulation:
         (offsets dU_ref, X_ref), the yaw bound to the yaw error as in paper mode.
         """
         prob, ng, tr = self.problem, 4 * self._n, tracking
-        reach = prob.maps.reach
-        if (self.options.fast_path and tr.c is None and tr.steady is not None and reach is not None
-                and reach.holds(tr.e0, *tr.steady)):  # surely feasible: the rows need no check
+        reach, steady = prob.maps.reach, tr.steady  # steady: None for a reference
+        if (self.options.fast_path and steady is not None and reach is not None
+                and reach.holds(tr.e0, *steady)):  # surely feasible: the rows need no check
             return self._closed_form_shifted(tr, reach.u0 @ tr.e0, t0, d)
         u1_ref = tr.r_inputs[:, 0]
         s_ref = tr.r_states[1:].reshape(-1)[prob.rows.sel]

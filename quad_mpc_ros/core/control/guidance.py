@@ -139,7 +139,6 @@ class SetpointTarget:
         self.max_distance = finite_float(max_distance, "max_setpoint_distance", strictly_positive=True)
         self.goal: np.ndarray | None = None
         self.hold: np.ndarray | None = None
-        self._hold_xyz: list[float] = []  # the hold's position as floats (target_for)
 
     def set_goal(self, goal: Sequence[float]) -> None:
         """Fly to ``goal`` (4,) [x, y, z, yaw] (or (3,): yaw of the current goal/hold, else 0)."""
@@ -160,12 +159,10 @@ class SetpointTarget:
         if self.goal is None:
             if self.hold is None:
                 self.hold = np.append(np.asarray(x[0:3], dtype=float), float(x[5]))
-                self.hold.setflags(write=False)  # shared by the steps' targets, never changed
-                self._hold_xyz = self.hold[0:3].tolist()
-            hx, hy, hz = self._hold_xyz  # floats: per message
+            hx, hy, hz = self.hold[0:3].tolist()  # floats: per message
             px, py, pz = x[0:3].tolist() if isinstance(x, np.ndarray) else x[0:3]
             dist = math.sqrt((hx - px) ** 2 + (hy - py) ** 2 + (hz - pz) ** 2)
-            return StepTarget(self.hold, None, "hold", dist)
+            return StepTarget(self.hold.copy(), None, "hold", dist)
         target, dist = carrot(self.goal, np.asarray(x[0:3], dtype=float), self.max_distance)
         return StepTarget(target, self.goal.copy(), "goal", dist)
 

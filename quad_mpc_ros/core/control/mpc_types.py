@@ -200,9 +200,7 @@ class Tracking:
     A X_ref,k + B dU_ref,k + E d - X_ref,k+1 of the error dynamics, or None for a fixed target
     (C = 0); states: X_ref,0..N (N+1, 12) (absolute), or for a fixed target its steady state
     X_s (12,), held over the horizon; inputs: dU_ref,0..N-1 (N, 4) (to Ue), or dU_s (4,);
-    horizon: N; steady: a fixed target's (dU1_s N, phi_s rad, theta_s rad), the offsets of the
-    U1, phi and theta rows at every step of the horizon (None for a reference).
-    :attr:`r_states` (N+1, 12) and :attr:`r_inputs` (N, 4) give both kinds as arrays over the
+    horizon: N. :attr:`r_states` (N+1, 12) and :attr:`r_inputs` (N, 4) give both kinds as arrays over the
     horizon (a fixed target's built at first read: a closed-form step toward it needs only
     its first row).
     """
@@ -212,7 +210,6 @@ class Tracking:
     states: np.ndarray
     inputs: np.ndarray
     horizon: int
-    steady: tuple[float, float, float] | None = None
 
     @cached_property
     def r_states(self) -> np.ndarray:
@@ -230,6 +227,14 @@ class Tracking:
     def input0(self) -> np.ndarray:
         """(4,) dU_ref,0, the reference input offset of the command sent now."""
         return self.inputs[0] if self.inputs.ndim == 2 else self.inputs
+
+    @property
+    def steady(self) -> tuple[float, float, float] | None:
+        """A fixed target's (dU1_s N, phi_s rad, theta_s rad), the offsets of the U1, phi and
+        theta rows at every step of the horizon; None for a reference."""
+        if self.states.ndim == 2:
+            return None
+        return float(self.inputs[0]), float(self.states[3]), float(self.states[4])
 
 
 class Formulation(Protocol):

@@ -166,11 +166,11 @@ class ReferenceTracker:
         if ref is None:
             phi, theta, du1 = ff.steady(d)
             states, inputs = steady_state_arrays(target, phi, theta, du1)  # held over the horizon
-            c, steady, first = None, (du1, phi, theta), states
+            c, first = None, states
         else:
             states, inputs = reference_states(ref, d, ff)
             c = (states[:-1] @ setup.a.T + inputs @ setup.b.T + self._e @ d - states[1:]).ravel()
-            steady, first = None, states[0]
+            first = states[0]
         e0 = x - first  # first: X_ref,0
         e0[5] = (x[5] - first[5] + math.pi) % (2.0 * math.pi) - math.pi
-        return Tracking(e0, c, states, inputs, n, steady)
+        return Tracking(e0, c, states, inputs, n)
