@@ -32,11 +32,12 @@ Python (decoding, the guidance step, the command) costs in the running process.
 ``--param NAME:=VALUE`` (repeatable): an extra ``mpc_node`` parameter, e.g. ``command_rate:=10.0``
 or ``latency_compensation:=true``, to price a setting on the same stream.
 
-``--against DIR``: first the same stream against the ``mpc_node`` of another checkout (``DIR``, the
+``--against DIR``: the same stream also against the ``mpc_node`` of another checkout (``DIR``, the
 folder that holds its ``quad_mpc_ros`` package, e.g. a ``git worktree`` of an earlier commit;
-put first on the node's ``PYTHONPATH``), then against this one's, each run: the result adds its
-figures (``against``) and ``cpu_ratio_to_against``, this node's CPU per answer over the other's
-(a before/after ratio measured side by side, minute by minute, so the host's load moves both).
+put first on the node's ``PYTHONPATH``), in every run, before this one's (with ``--runs``, in
+turn before and after it): the result adds its figures (``against``) and
+``cpu_ratio_to_against``, this node's CPU per answer over the other's (a before/after ratio
+measured side by side, minute by minute, so the host's load moves both).
 
 ``--runs K``: K measurements one after the other (the figure moves with the host's load from
 minute to minute), printed as ``{"runs": [...], "summary": ...}``: min, median and max of the
@@ -156,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="first the same stream against bare rclpy echoes of objects and of bytes "
                          "(bench_ros.py's)")
     ap.add_argument("--against", type=Path, metavar="DIR",
-                    help="first the mpc_node of another checkout (the folder holding its quad_mpc_ros)")
+                    help="also the mpc_node of another checkout (the folder holding its quad_mpc_ros), "
+                         "in turn before and after this one's")
     ap.add_argument("--runs", type=int, default=1,
                     help="repeat the measurement (each with --reference's echoes first) and add a summary")
     args = ap.parse_args(argv)

@@ -40,7 +40,9 @@ def _burn(seconds: float) -> None:
 
 
 def test_thread_cpu_splits_the_process_cpu_by_thread_name():
-    """The threads' figures add up to the process's, the first thread is ``main``, and a busy
+    """Over a window, the threads' figures add up to the process's (as the bench uses them:
+    differences; a process's total also keeps the CPU of threads that ended before, which
+    earlier tests in this process may have started), the first thread is ``main``, and a busy
     second thread gets its own CPU time (under its OS name, Python's here), not main's."""
     import threading
 
@@ -49,12 +51,13 @@ def test_thread_cpu_splits_the_process_cpu_by_thread_name():
     worker = threading.Thread(target=_burn, args=(0.3,))
     worker.start()
     _burn(0.2)
-    split = _thread_cpu_s(pid)  # the burner still runs: it is listed (an ended thread is not)
+    split, total1 = _thread_cpu_s(pid), _cpu_s([pid])[0]  # the burner still runs: it is listed
     worker.join()
     others = {name: t - before.get(name, 0.0) for name, t in split.items() if name != "main"}
     assert split["main"] - before["main"] == pytest.approx(0.2, abs=0.06)  # 10 ms clock ticks
     assert max(others.values()) == pytest.approx(0.2, abs=0.1)  # the burner, so far
-    assert sum(before.values()) == pytest.approx(total0, abs=0.05)
+    window = sum(t - before.get(name, 0.0) for name, t in split.items())
+    assert window == pytest.approx(total1 - total0, abs=0.05)
     assert _thread_cpu_s(2**22 + 12345) == {}  # no such process: nothing, no error
 
 
